@@ -1,0 +1,241 @@
+"""The parameter table: every number of the model, declared once.
+
+Each entry says where the number comes from: ``paper`` (a table, equation or
+section of IPN Progress Report 42-157), ``chosen`` (the paper is silent; the
+reason is given), or ``calibrated`` (chosen to reproduce a named figure of the
+paper; how sensitive the result is to it is in REPORT.md).
+
+Values are SI (rad, rad/s, N m, ...). ``display_unit`` is the paper's unit at
+the edges (deg, deg/s); FMUs carry it as a DisplayUnit.
+
+    python -m components.parameters --markdown   # the table for docs/PARAMETERS.md
+"""
+
+from dataclasses import dataclass, field
+import math
+import sys
+
+from .units import DEG
+
+SAMPLE_TIME = 0.005
+"""Communication step and controller sample time, s (Section II.A)."""
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    value: float
+    unit: str
+    description: str
+    source: str
+    component: str
+    display_unit: str = ""
+    min: float = -math.inf
+    max: float = math.inf
+    kind: str = "Real"          # Real, Integer or Boolean
+    origin: str = "paper"       # paper, chosen or calibrated
+
+    def display_value(self):
+        """The value in the display unit (degrees for angles)."""
+        return to_display(self.value, self.unit, self.display_unit)
+
+
+def to_display(value, unit, display_unit):
+    if display_unit and display_unit != unit and unit.startswith("rad"):
+        return value / DEG
+    return value
+
+
+def from_display(value, unit, display_unit):
+    if display_unit and display_unit != unit and unit.startswith("rad"):
+        return value * DEG
+    return value
+
+
+_PARAMS = [
+    # ---------------------------------------------------------------- Plant
+    Param("R_a", 2.5, "Ohm", "Motor armature resistance", "Table 2", "Plant", min=1e-6, max=1e3),
+    Param("L_a", 0.00737, "H", "Motor armature inductance", "Table 2", "Plant", min=1e-6, max=1.0),
+    Param("J_m", 1.14e-5, "kg.m2", "Motor rotor inertia", "Table 2", "Plant", min=1e-9, max=1.0),
+    Param("d_m", 4.52e-6, "N.m.s/rad", "Motor viscous damping, Eq. (3)", "Table 2", "Plant", min=0.0, max=1.0),
+    Param("N_g", 280.0, "1", "Gear ratio motor to antenna (reducer and bull gear)", "Table 2", "Plant",
+          min=1.0, max=1e5),
+    Param("k_t", 0.206, "N.m/A", "Motor torque constant, Eq. (2)", "Table 2", "Plant", min=1e-6, max=100.0),
+    Param("k_b", 0.206, "V.s/rad", "Back-EMF (armature) constant, Eq. (1)",
+          "chosen: equals k_t in SI units (energy balance of the motor)", "Plant",
+          min=0.0, max=100.0, origin="chosen"),
+    Param("k_ip", 46.3, "V/A", "Current-feedback gain of the amplifier (armature volts per ampere of current error)",
+          "chosen: a PI current amplifier whose integral gain k_ip R_a / L_a cancels the electrical "
+          "pole, so the current loop is first order at k_ip / L_a = 2 pi 1 kHz (14x the rate loop) "
+          "and rejects the back-EMF", "Plant",
+          min=0.0, max=1e5, origin="chosen"),
+    Param("T_max", 2.06, "N.m", "Maximal motor torque (amplifier current limit times k_t)",
+          "chosen: 10 A peak amplifier current times k_t", "Plant",
+          min=1e-6, max=1e3, origin="chosen"),
+    Param("J_a", 1.0, "kg.m2", "Antenna (telescope and turntable) inertia about the azimuth axis",
+          "chosen: about 30 kg at 0.2 m radius of gyration; reflected through N_g it is "
+          "comparable to one motor rotor (1.0/280^2 = 1.28e-5 kg m2)", "Plant",
+          min=1e-6, max=1e6, origin="chosen"),
+    Param("d_a", 0.0, "N.m.s/rad", "Antenna viscous damping",
+          "chosen: 0, as the paper's model, which left the test bed's friction out (Section IV)",
+          "Plant", min=0.0, max=1e6, origin="chosen"),
+    Param("backlash", 0.01 * DEG, "rad", "Total backlash gap of each pinion-bull gear mesh, at the antenna",
+          "chosen: 36 arcsec, four encoder counts, so a gap is visible in the encoder", "Plant",
+          display_unit="deg", min=0.0, max=1.0 * DEG, origin="chosen"),
+    Param("k_g", 1.14e6, "N.m/rad", "Stiffness of one pinion-bull gear mesh, at the antenna",
+          "chosen: puts the motor-antenna (locked-rotor) mode at 300 Hz, above the 100 Hz Nyquist "
+          "frequency, so the rate loop sees the rigid gearbox of Section II.A", "Plant",
+          min=1.0, max=1e12, origin="chosen"),
+    Param("c_g", 121.0, "N.m.s/rad", "Damping of one pinion-bull gear mesh, at the antenna",
+          "chosen: 10 % damping of the 300 Hz mesh mode", "Plant", min=0.0, max=1e9, origin="chosen"),
+    Param("encoder_resolution", 0.0025 * DEG, "rad", "Encoder resolution (quantization step); 0 = ideal encoder",
+          "Section IV (the 0.0025 deg overshoot is 'the value of the encoder resolution')", "Plant",
+          display_unit="deg", min=0.0, max=1.0 * DEG),
+    Param("substeps", 40, "1", "Sub-steps per 5 ms step while a mesh opens or closes",
+          "chosen: 0.125 ms, 27 points per period of the 300 Hz mesh mode", "Plant",
+          min=1, max=10000, kind="Integer", origin="chosen"),
+    # ------------------------------------------------------------- RateLoop
+    Param("k_rate", 1.2, "1", "Proportional rate-controller gain", "Table 2", "RateLoop", min=0.0, max=100.0),
+    Param("k_rp", 1.475, "N.m.s/rad", "Rate-feedback gain: total motor torque per antenna rad/s of rate error",
+          "calibrated: rate-loop bandwidth 70 Hz, Fig. 11 / Table 3 (see REPORT.md for its sensitivity)",
+          "RateLoop", min=0.0, max=1e4, origin="calibrated"),
+    # --------------------------------------------------- PositionController
+    Param("k_p", 8.0, "1/s", "Proportional gain of the PI position controller", "Table 2", "PositionController",
+          min=0.0, max=1e3),
+    Param("k_i", 8.0, "1/s2", "Integral gain of the PI position controller", "Table 2", "PositionController",
+          min=0.0, max=1e4),
+    Param("e_i_max", 0.5 * DEG, "rad.s", "Limit of the integral of the position error",
+          "Table 2 (0.5 deg s; the text's 'deg/s' is a misprint)", "PositionController",
+          display_unit="deg.s", min=0.0, max=100.0 * DEG),
+    Param("k_ff", 1.0, "1", "Feedforward gain of the command rate", "Section II.C", "PositionController",
+          min=0.0, max=10.0),
+    Param("tau_ff", 0.011, "s", "Time constant of the low-pass filter that forms the feedforward rate",
+          "calibrated: position-loop bandwidth 16 Hz with feedforward, Fig. 12 / Table 3; a digital "
+          "derivative of the command needs such a filter (one encoder count in one sample is 0.5 deg/s)",
+          "PositionController", min=0.0, max=10.0, origin="calibrated"),
+    Param("v_max", 1.4 * DEG, "rad/s", "Rate limit", "Table 2", "PositionController",
+          display_unit="deg/s", min=1e-9, max=100.0 * DEG),
+    Param("a_max", 1.4 * DEG, "rad/s2", "Acceleration limit", "Table 2", "PositionController",
+          display_unit="deg/s2", min=1e-9, max=1000.0 * DEG),
+    Param("cpp_enabled", True, "", "Command preprocessor on (true) or bypassed (false)", "Section II.D",
+          "PositionController", kind="Boolean"),
+    Param("e_o", 0.01 * DEG, "rad", "CPP error threshold, Eq. (4)", "Eq. (4)", "PositionController",
+          display_unit="deg", min=0.0, max=100.0 * DEG),
+    Param("k_o", 1.0, "1/s", "CPP gain for |e| >= e_o, Eq. (4)", "Eq. (4)", "PositionController",
+          min=1e-6, max=1e3),
+    Param("k_v", 5.0, "1/s", "CPP gain for |e| < e_o, Eq. (4)", "Eq. (4)", "PositionController",
+          min=1e-6, max=1e3),
+    # -------------------------------------------------------------- Backlash
+    Param("mode", 1, "1", "Countertorque mode: 1 = constant (Fig. 9a), 2 = load-dependent (Fig. 9b, Eqs. 8-10)",
+          "Section II.E", "Backlash", min=1, max=2, kind="Integer"),
+    Param("countertorque_ratio", 0.05, "1", "Countertorque 2 dT between the drives, as a fraction of T_max",
+          "Section II.E (0.05, up to 0.15)", "Backlash", min=0.0, max=0.15),
+    Param("T_max", 2.06, "N.m", "Maximal motor torque; loads of Eqs. (9)-(10) are percent of it",
+          "chosen: as Plant.T_max", "Backlash", min=1e-6, max=1e3, origin="chosen"),
+    Param("theta_1", 5.0, "%", "Load below which the full countertorque acts, Eqs. (8)-(10)",
+          "chosen: twice the small-load countertorque of each drive (2.5 %)", "Backlash",
+          min=0.0, max=100.0, origin="chosen"),
+    Param("theta_2", 10.0, "%", "Load above which the countertorque is zero, Eqs. (8)-(10)",
+          "chosen: 2 theta_1, a ramp as wide as the flat part", "Backlash",
+          min=0.0, max=100.0, origin="chosen"),
+    Param("filter_corner", 1.0, "rad/s", "Corner of the load low-pass filter, Eq. (5)",
+          "Eq. (5) F(s) = 1/(s+1); Eqs. (6)-(7) are its exact discretization (the text's '1 Hz' "
+          "does not match Eq. 5)", "Backlash", min=1e-6, max=1e4),
+]
+
+COMPONENTS = ("Plant", "RateLoop", "PositionController", "Backlash")
+
+PARAMETERS = {}
+for _p in _PARAMS:
+    PARAMETERS.setdefault(_p.component, {})[_p.name] = _p
+del _p
+
+
+class ParameterError(ValueError):
+    """A parameter name or value that the model does not accept."""
+
+
+def defaults(component):
+    """Default values (SI) of one component's parameters, by name."""
+    return {name: p.value for name, p in table(component).items()}
+
+
+def table(component):
+    """The parameter entries of one component, by name."""
+    try:
+        return PARAMETERS[component]
+    except KeyError:
+        raise ParameterError(
+            f"unknown component {component!r}; allowed: {', '.join(COMPONENTS)}") from None
+
+
+def check(component, name, value):
+    """Check one value (SI) against the table; return it converted to its kind.
+
+    Raises ParameterError naming the value and what is allowed.
+    """
+    params = table(component)
+    if name not in params:
+        raise ParameterError(
+            f"unknown parameter {name!r} of {component}; allowed: {', '.join(params)}")
+    p = params[name]
+    if p.kind == "Boolean":
+        if isinstance(value, str):
+            low = value.strip().lower()
+            if low in ("1", "true", "yes", "on"):
+                return True
+            if low in ("0", "false", "no", "off"):
+                return False
+            raise ParameterError(f"{component}.{name} = {value!r} is not a Boolean; allowed: true, false")
+        return bool(value)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{component}.{name} = {value!r} is not a number") from None
+    if not math.isfinite(x):
+        raise ParameterError(f"{component}.{name} = {value!r} is not finite")
+    if p.kind == "Integer":
+        if x != int(x):
+            raise ParameterError(f"{component}.{name} = {value!r} is not an integer")
+        x = int(x)
+    if not (p.min <= x <= p.max):
+        shown = lambda v: f"{to_display(v, p.unit, p.display_unit):g}"
+        unit = p.display_unit or p.unit
+        raise ParameterError(
+            f"{component}.{name} = {shown(x)} {unit} is out of range; allowed: "
+            f"{shown(p.min)} to {shown(p.max)} {unit}")
+    return x
+
+
+# ------------------------------------------------------------------ targets
+TABLE3 = [
+    # (key, quantity, unit, paper value)
+    ("rate_loop_bandwidth", "Rate-loop bandwidth", "Hz", 70.0),
+    ("position_loop_bandwidth_ff", "Position-loop bandwidth with feedforward", "Hz", 16.0),
+    ("position_loop_bandwidth_noff", "Position-loop bandwidth without feedforward", "Hz", 1.6),
+    ("settling_time", "Position-loop settling time, 20-mdeg step", "s", 0.7),
+    ("steady_state_error_5", "Steady-state servo error, 5 mdeg/s rate offset", "mdeg", 0.0),
+    ("steady_state_error_100", "Steady-state servo error, 100 mdeg/s rate offset", "mdeg", 0.0),
+]
+"""Table 3 and the captions of Figs. 11-12: what the project reproduces."""
+
+JACOBI_STABLE = {"RateLoop.k_rate": 0.3}
+"""A parameter set under which the loop is stable with Jacobi coupling (see docs/COUPLING.md)."""
+
+
+def markdown():
+    lines = ["| component | name | value | unit | origin | description | source |",
+             "|---|---|---|---|---|---|---|"]
+    for p in _PARAMS:
+        unit = p.display_unit or p.unit
+        lines.append(f"| {p.component} | `{p.name}` | {p.display_value():.6g} | {unit} | {p.origin} | "
+                     f"{p.description} | {p.source} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    if "--markdown" in sys.argv[1:]:
+        sys.stdout.write(markdown())
+    else:
+        for p in _PARAMS:
+            print(f"{p.component}.{p.name} = {p.display_value():g} {p.display_unit or p.unit}")

@@ -1,0 +1,183 @@
+"""Shared machinery of the four FMUs (pythonfmu 0.7 slaves).
+
+* every parameter comes from ``components.parameters`` with its unit, display
+  unit, range and description; inputs and outputs are declared with theirs;
+* ``to_xml`` adds what pythonfmu leaves out: UnitDefinitions (with the
+  degree display units), ``unit``/``displayUnit``/``min``/``max`` on each Real,
+  the ``dependencies`` of every output and the InitialUnknowns;
+* the slaves are direct feedthrough where their core is: an output getter
+  computes this sample's value from the inputs as set, and ``do_step`` only
+  advances the state;
+* ``do_step`` refuses (fmi2Error, with a logged reason) any communication
+  step other than the 5 ms sample time.
+"""
+
+import math
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.variables import Boolean, Integer, Real
+
+from components import parameters
+from components.parameters import SAMPLE_TIME
+from components.units import DEG
+
+VERSION = "0.1.0"
+
+# unit name -> (SI base-unit exponents, display units {name: factor})
+UNITS = {
+    "rad": ({"rad": 1}, {"deg": 1.0 / DEG}),
+    "rad/s": ({"rad": 1, "s": -1}, {"deg/s": 1.0 / DEG}),
+    "rad/s2": ({"rad": 1, "s": -2}, {"deg/s2": 1.0 / DEG}),
+    "rad.s": ({"rad": 1, "s": 1}, {"deg.s": 1.0 / DEG}),
+    "s": ({"s": 1}, {}),
+    "1/s": ({"s": -1}, {}),
+    "1/s2": ({"s": -2}, {}),
+    "1": ({}, {}),
+    "%": ({"factor": 0.01}, {}),
+    "A": ({"A": 1}, {}),
+    "A.s": ({"A": 1, "s": 1}, {}),
+    "V/A": ({"kg": 1, "m": 2, "s": -3, "A": -2}, {}),
+    "V.s/rad": ({"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1}, {}),
+    "Ohm": ({"kg": 1, "m": 2, "s": -3, "A": -2}, {}),
+    "H": ({"kg": 1, "m": 2, "s": -2, "A": -2}, {}),
+    "kg.m2": ({"kg": 1, "m": 2}, {}),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, {}),
+    "N.m/A": ({"kg": 1, "m": 2, "s": -2, "A": -1}, {}),
+    "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, {}),
+    "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, {}),
+}
+
+
+class StepSizeError(ValueError):
+    """A communication step the FMU cannot honour."""
+
+
+class TestbedSlave(Fmi2Slave):
+    """Abstract base: subclasses declare ports and implement ``do_step``."""
+
+    author = "antenna test-bed servo project"
+    license = "MIT"
+    version = VERSION
+    component = None  # name in components.parameters
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if cls.__doc__:
+            cls.description = " ".join(cls.__doc__.split())
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = type(self).__name__
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=SAMPLE_TIME)
+        self._meta = {}          # variable name -> (unit, display_unit, min, max)
+        self._deps = {}          # output name -> list of input names it depends on
+        self._core = None
+        for p in parameters.table(self.component).values():
+            self._param(p)
+
+    # ------------------------------------------------------------ declaring
+    def _param(self, p):
+        setattr(self, p.name, p.value)
+        kw = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                  description=f"{p.description} [{p.source}]")
+        if p.kind == "Boolean":
+            self.register_variable(Boolean(p.name, **kw))
+        elif p.kind == "Integer":
+            self.register_variable(Integer(p.name, **kw))
+            self._meta[p.name] = (None, None, p.min, p.max)
+        else:
+            self.register_variable(Real(p.name, **kw))
+            self._meta[p.name] = (p.unit, p.display_unit or None, p.min, p.max)
+
+    def _input(self, name, unit, description, display_unit=None, start=0.0):
+        setattr(self, name, start)
+        self.register_variable(Real(name, causality=Fmi2Causality.input, description=description,
+                                    variability=Fmi2Variability.continuous))
+        self._meta[name] = (unit, display_unit, -math.inf, math.inf)
+
+    def _output(self, name, unit, description, getter, depends_on=(), display_unit=None):
+        self.register_variable(Real(name, causality=Fmi2Causality.output, description=description,
+                                    variability=Fmi2Variability.continuous, getter=getter))
+        self._meta[name] = (unit, display_unit, -math.inf, math.inf)
+        self._deps[name] = list(depends_on)
+
+    # ------------------------------------------------------------ lifecycle
+    def params(self):
+        """Current parameter values (SI), checked against the table."""
+        out = {}
+        for name in parameters.table(self.component):
+            out[name] = parameters.check(self.component, name, getattr(self, name))
+        return out
+
+    def exit_initialization_mode(self):
+        try:
+            self._core = self.make_core(self.params())
+        except ValueError as err:
+            self.log(str(err), Fmi2Status.error)
+            raise
+
+    def make_core(self, params):
+        raise NotImplementedError
+
+    def core(self):
+        if self._core is None:  # outputs asked for before initialization: defaults
+            self._core = self.make_core(self.params())
+        return self._core
+
+    def check_step(self, step_size):
+        if abs(step_size - SAMPLE_TIME) > 1e-9 * SAMPLE_TIME:
+            msg = (f"{self.modelName}: communication step {step_size!r} s refused; this FMU is sampled "
+                   f"at {SAMPLE_TIME} s and accepts only that step")
+            self.log(msg, Fmi2Status.error)
+            raise StepSizeError(msg)
+        return True
+
+    # ------------------------------------------------------------ XML
+    def to_xml(self, model_options=None):
+        options = {"canHandleVariableCommunicationStepSize": False, "needsExecutionTool": False}
+        options.update(model_options or {})
+        root = super().to_xml(options)
+        units_used = sorted({m[0] for m in self._meta.values() if m[0]})
+        ud = Element("UnitDefinitions")
+        for u in units_used:
+            base, displays = UNITS[u]
+            ue = SubElement(ud, "Unit", name=u)
+            SubElement(ue, "BaseUnit", {k: (repr(float(v)) if k == "factor" else str(v)) for k, v in base.items()})
+            for dname, factor in displays.items():
+                SubElement(ue, "DisplayUnit", name=dname, factor=repr(factor))
+        children = list(root)
+        idx = [i for i, c in enumerate(children) if c.tag == "CoSimulation"][0]
+        root.insert(idx + 1, ud)
+
+        index = {}
+        for i, sv in enumerate(root.find("ModelVariables")):
+            name = sv.get("name")
+            index[name] = i + 1
+            meta = self._meta.get(name)
+            typ = sv[0]
+            if meta:
+                unit, disp, lo, hi = meta
+                if unit:
+                    typ.set("unit", unit)
+                if disp:
+                    typ.set("displayUnit", disp)
+                if math.isfinite(lo):
+                    typ.set("min", f"{lo:.16g}" if typ.tag == "Real" else str(int(lo)))
+                if math.isfinite(hi):
+                    typ.set("max", f"{hi:.16g}" if typ.tag == "Real" else str(int(hi)))
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        outputs = SubElement(structure, "Outputs")
+        initial = SubElement(structure, "InitialUnknowns")
+        for name, deps in self._deps.items():
+            attrib = {"index": str(index[name]), "dependencies": " ".join(str(index[d]) for d in deps)}
+            if deps:
+                attrib["dependenciesKind"] = " ".join("dependent" for _ in deps)
+            SubElement(outputs, "Unknown", attrib)
+            # at initialization an output may depend on any parameter too: no list (= all knowns)
+            SubElement(initial, "Unknown", {"index": str(index[name])})
+        return root

@@ -1,0 +1,42 @@
+"""FMU ``Plant``: amplifiers, motors, gears with backlash, antenna, encoder (components.plant)."""
+
+from components import plant
+from components.slaves._base import TestbedSlave
+
+
+class Plant(TestbedSlave):
+    """Amplifiers with current feedback, two azimuth motors, reducers and bull gear with
+    backlash, antenna inertia and encoder of the array-antenna test bed (IPN PR 42-157).
+    No output depends directly on an input: each 5 ms step integrates exactly."""
+
+    component = "Plant"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._input("torque_command_1", "N.m", "Torque command of motor 1 (motor side)")
+        self._input("torque_command_2", "N.m", "Torque command of motor 2 (motor side)")
+        self._input("disturbance_torque", "N.m", "Disturbance torque on the antenna (e.g. wind)")
+        out = lambda key: (lambda: self.core().outputs()[key])
+        for name, unit, disp, desc in (
+            ("encoder_position", "rad", "deg", "Antenna position read by the encoder (quantized)"),
+            ("antenna_position", "rad", "deg", "True antenna azimuth position"),
+            ("antenna_rate", "rad/s", "deg/s", "Antenna azimuth rate"),
+            ("antenna_acceleration", "rad/s2", "deg/s2", "Antenna azimuth acceleration"),
+            ("motor_rate", "rad/s", "deg/s", "Mean rate of the two motors divided by N_g (rate feedback)"),
+            ("motor_position_1", "rad", "deg", "Motor 1 shaft angle divided by N_g"),
+            ("motor_position_2", "rad", "deg", "Motor 2 shaft angle divided by N_g"),
+            ("motor_current_1", "A", None, "Armature current of motor 1"),
+            ("motor_current_2", "A", None, "Armature current of motor 2"),
+            ("mesh_torque_1", "N.m", None, "Torque of pinion 1 on the bull gear (antenna side)"),
+            ("mesh_torque_2", "N.m", None, "Torque of pinion 2 on the bull gear (antenna side)"),
+        ):
+            self._output(name, unit, desc, out(name), display_unit=disp)
+
+    def make_core(self, params):
+        return plant.Plant(**params)
+
+    def do_step(self, current_time, step_size):
+        if not self.check_step(step_size):
+            return False
+        self.core().step(self.torque_command_1, self.torque_command_2, self.disturbance_torque)
+        return True

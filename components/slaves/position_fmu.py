@@ -1,0 +1,41 @@
+"""FMU ``PositionController``: CPP, PI controller, feedforward, limiters (components.position)."""
+
+from components import position
+from components.slaves._base import TestbedSlave
+
+
+class PositionController(TestbedSlave):
+    """Command preprocessor (Eq. 4), PI position controller with integral limit, command-rate
+    feedforward, and rate and acceleration limiters of the array-antenna test bed, sampled
+    at 5 ms (IPN PR 42-157). Direct feedthrough: rate_command holds this sample's value as
+    soon as position_command and encoder_position are set."""
+
+    component = "PositionController"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._input("position_command", "rad", "Antenna position command", display_unit="deg")
+        self._input("encoder_position", "rad", "Encoder reading of the antenna position", display_unit="deg")
+        both = ("position_command", "encoder_position")
+        sig = lambda i: (lambda: self.core().signals(self.position_command, self.encoder_position)[i])
+        self._output("rate_command", "rad/s", "Rate command to the rate loop, after the limiters",
+                     sig(0), depends_on=both, display_unit="deg/s")
+        self._output("servo_error", "rad", "Preprocessed command minus encoder position",
+                     sig(1), depends_on=both, display_unit="deg")
+        self._output("feedforward_rate", "rad/s", "Filtered command rate before the gain k_ff",
+                     sig(2), depends_on=("position_command",), display_unit="deg/s")
+        self._output("preprocessed_command", "rad", "Command after the preprocessor (CPP)",
+                     sig(3), depends_on=("position_command",), display_unit="deg")
+
+    def exit_initialization_mode(self):
+        super().exit_initialization_mode()
+        self._core.reset(self.position_command)
+
+    def make_core(self, params):
+        return position.PositionController(**params)
+
+    def do_step(self, current_time, step_size):
+        if not self.check_step(step_size):
+            return False
+        self.core().advance(self.position_command, self.encoder_position)
+        return True
