@@ -28,8 +28,10 @@ class PositionController(TestbedSlave):
                      sig(3), depends_on=("position_command",), display_unit="deg")
 
     def exit_initialization_mode(self):
+        # the preprocessor starts where the antenna is: a command that differs from the
+        # encoder reading at initialization is a step, shaped like any other
         super().exit_initialization_mode()
-        self._core.reset(self.position_command)
+        self._core.reset(self.encoder_position)
 
     def make_core(self, params):
         return position.PositionController(**params)

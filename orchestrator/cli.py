@@ -1,0 +1,216 @@
+"""The ``testbed`` command.
+
+Examples::
+
+    testbed build                                  # FMUs and fmus/testbed.ssp
+    testbed list                                   # scenarios, components, parameters
+    testbed run small-step                         # results/small-step.csv (+ .json)
+    testbed run large-step --set Backlash.mode=2 --force
+    testbed run small-step --master jacobi --set RateLoop.k_rate=0.3 --out /tmp/jacobi
+    testbed run command my_command.csv --stop-time 5
+    testbed validate                               # fmpy validation of the four FMUs
+"""
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from components import parameters
+from components.parameters import COMPONENTS, JACOBI_STABLE, ParameterError, from_display
+
+EXIT_USAGE = 2
+
+
+class CliError(ValueError):
+    """A command-line argument that cannot be used."""
+
+
+def parse_sets(items):
+    """``["Plant.encoder_resolution=0", ...]`` (display units) -> {component: {name: SI value}}."""
+    out = {}
+    for item in items or []:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise CliError(f"--set {item!r}: expected COMPONENT.PARAM=VALUE, e.g. RateLoop.k_rate=0.3")
+        key, raw = item.split("=", 1)
+        comp, name = key.split(".", 1)
+        if comp not in COMPONENTS:
+            raise CliError(f"--set {item!r}: unknown component {comp!r}; allowed: {', '.join(COMPONENTS)}")
+        table = parameters.table(comp)
+        if name not in table:
+            raise CliError(f"--set {item!r}: unknown parameter {name!r} of {comp}; allowed: {', '.join(table)}")
+        p = table[name]
+        value = raw
+        if p.kind == "Real":
+            try:
+                value = float(raw)
+            except ValueError:
+                raise CliError(f"--set {item!r}: {raw!r} is not a number") from None
+            if not math.isfinite(value):
+                raise CliError(f"--set {item!r}: {raw!r} is not finite")
+            value = from_display(value, p.unit, p.display_unit)
+        out.setdefault(comp, {})[name] = parameters.check(comp, name, value)
+    return out
+
+
+def guards_for(params):
+    """Outputs that a stable loop keeps within bounds: 10x the rate limit on the antenna rate."""
+    v_max = params.get("PositionController", {}).get("v_max", parameters.defaults("PositionController")["v_max"])
+    return {"Plant.antenna_rate": 10.0 * v_max}
+
+
+def _progress(label):
+    def show(k, n):
+        sys.stderr.write(f"\r{label}: {100 * k // n:3d} %")
+        sys.stderr.flush()
+    return show
+
+
+# ------------------------------------------------------------------ commands
+def cmd_build(args):
+    from components.build import build_fmus
+    from orchestrator.system import default_system, write_ssp
+
+    dest = Path(args.fmus)
+    fmus = build_fmus(dest)
+    for path in fmus.values():
+        print(f"built {path}")
+    ssp = write_ssp(default_system(), fmus, dest / "testbed.ssp")
+    print(f"built {ssp}")
+    return 0
+
+
+def cmd_validate(args):
+    from fmpy.validation import validate_fmu
+
+    bad = 0
+    for name in COMPONENTS:
+        path = Path(args.fmus) / f"{name}.fmu"
+        if not path.is_file():
+            raise CliError(f"{path} not found; run 'testbed build' first")
+        problems = validate_fmu(str(path))
+        print(f"{path}: {'no problems' if not problems else '; '.join(problems)}")
+        bad += len(problems)
+    return 1 if bad else 0
+
+
+def cmd_list(args):
+    from orchestrator import scenarios
+
+    print("Scenarios:")
+    for name, make in scenarios.SCENARIOS.items():
+        s = make()
+        print(f"  {name:18s} {s.description}, {s.stop_time:g} s")
+    print("  command FILE.csv   position command from time (s), value (deg) rows")
+    print("\nComponents and parameters (values in the unit shown; --set takes the same unit):")
+    for comp in COMPONENTS:
+        print(f"  {comp}")
+        for p in parameters.table(comp).values():
+            unit = p.display_unit or p.unit
+            print(f"    {p.name:20s} {p.display_value()!s:>12} {unit:10s} {p.description} [{p.origin}]")
+    print("\nJacobi-stable set: " + " ".join(f"--set {k}={v}" for k, v in JACOBI_STABLE.items()))
+    return 0
+
+
+def run_scenario(scenario, args, params):
+    """Run one scenario through the FMUs; returns the Result."""
+    from orchestrator.master import Master
+
+    ssp = Path(args.fmus) / "testbed.ssp"
+    stop = scenario.stop_time if args.stop_time is None else args.stop_time
+    t, u = scenario.samples(stop)
+    with Master(ssp, params, algorithm=args.master, disconnect=scenario.disconnect,
+                guards=guards_for(params)) as m:
+        try:
+            result = m.run(stop, {scenario.input: u}, progress=None if args.quiet else _progress(scenario.name))
+        finally:
+            if not args.quiet:
+                sys.stderr.write("\n")
+    return result, u
+
+
+def cmd_run(args):
+    from orchestrator import export, scenarios
+    from orchestrator.master import DivergenceError
+
+    if args.scenario == "command":
+        if not args.file:
+            raise CliError("run command needs a FILE.csv of time (s), value (deg) rows")
+        scenario = scenarios.from_csv(args.file)
+    else:
+        if args.file:
+            raise CliError(f"scenario {args.scenario!r} takes no file (only 'command FILE.csv' does)")
+        scenario = scenarios.get(args.scenario)
+    if args.stop_time is not None and not (math.isfinite(args.stop_time) and args.stop_time > 0):
+        raise CliError(f"--stop-time {args.stop_time!r} must be a positive number of seconds")
+    params = parse_sets(args.set)
+    name = scenario.name
+    export.check_writable(args.out, [f"{name}.csv", f"{name}.json"], args.force)
+    try:
+        result, u = run_scenario(scenario, args, params)
+    except DivergenceError as err:
+        hint = ""
+        if args.master == "jacobi":
+            hint = ("\nJacobi coupling adds one 5 ms delay per feedthrough FMU in each loop; with the paper's "
+                    "rate gain the rate loop is then unstable (docs/COUPLING.md). Use --master gauss-seidel, "
+                    "or the Jacobi-stable set: " + " ".join(f"--set {k}={v}" for k, v in JACOBI_STABLE.items()))
+        raise CliError(f"{err}{hint}") from None
+    col = "PositionController.position_command" if scenario.input == "position_command" else scenario.input
+    unit = "rad" if scenario.input == "position_command" else "rad/s"
+    disp = "deg" if unit == "rad" else "deg/s"
+    path = export.write_result(result, args.out, name, force=args.force,
+                               extra={"scenario": name, "description": scenario.description},
+                               inputs={col: (u, unit, disp, 180.0 / math.pi, "Command driving the run")})
+    print(f"wrote {path} and {path.with_suffix('.json')}")
+    return 0
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="testbed", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--fmus", default="fmus", help="folder of the FMUs and testbed.ssp (default: fmus)")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("build", help="build the four FMUs and fmus/testbed.ssp")
+    p.set_defaults(execute=cmd_build)
+
+    p = sub.add_parser("validate", help="validate the four FMUs with fmpy")
+    p.set_defaults(execute=cmd_validate)
+
+    p = sub.add_parser("list", help="scenarios, components and parameters with units and defaults")
+    p.set_defaults(execute=cmd_list)
+
+    p = sub.add_parser("run", help="run one scenario through the FMUs")
+    p.add_argument("scenario", help="small-step, large-step, rate-offset-5, rate-offset-100, or command")
+    p.add_argument("file", nargs="?", help="with 'command': CSV of time (s), value (deg) rows")
+    p.add_argument("--stop-time", type=float, default=None, help="seconds (default: the scenario's)")
+    p.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE",
+                   help="override a parameter, in the unit 'testbed list' shows (repeatable)")
+    p.add_argument("--master", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+    p.add_argument("--out", default="results", help="results folder (default: results)")
+    p.add_argument("--force", action="store_true", help="overwrite existing result files")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(execute=cmd_run)
+    return parser
+
+
+def main(argv=None):
+    from orchestrator.export import ExportError
+    from orchestrator.master import MasterError
+    from orchestrator.scenarios import ScenarioError
+    from orchestrator.system import SystemFileError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.execute(args)
+    except (CliError, ParameterError, ExportError, MasterError, ScenarioError, SystemFileError) as err:
+        print(f"testbed: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("testbed: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,118 @@
+"""The paper's experiments as input signals at the 5 ms communication points.
+
+Each scenario names the input it drives, the signal (SI, sampled at the
+communication points), its default stop time and what it reproduces:
+
+* ``small-step``: 0.02 deg position step at t = 0 (Fig. 13a, Table 3 settling time).
+* ``large-step``: 10 deg position step at t = 0 (Fig. 13b: rate and acceleration limits, CPP).
+* ``rate-offset-5`` / ``rate-offset-100``: position ramps at 5 and 100 mdeg/s from
+  t = 0 (Fig. 14: steady-state servo error).
+* ``sine``: position (or rate) sine for frequency responses (Figs. 11-12).
+* ``command FILE.csv``: a position command given as time (s), value (deg) rows,
+  linearly interpolated between rows and held after the last.
+"""
+
+from dataclasses import dataclass
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from components.parameters import SAMPLE_TIME
+from components.units import DEG, MDEG
+
+POSITION_INPUT = "position_command"
+RATE_INPUT = "RateLoop.rate_command"
+RATE_OPEN = ("PositionController", "rate_command", "RateLoop", "rate_command")
+
+
+class ScenarioError(ValueError):
+    """A scenario name or command file that cannot be used."""
+
+
+@dataclass
+class Scenario:
+    name: str
+    description: str
+    stop_time: float
+    input: str                      # "position_command" or "RateLoop.rate_command"
+    signal: object                  # callable t (array, s) -> SI values
+    disconnect: tuple = ()
+    step: float = 0.0               # step size (SI) for step scenarios, else 0
+
+    def samples(self, stop_time=None, h=SAMPLE_TIME):
+        stop = self.stop_time if stop_time is None else stop_time
+        n = int(round(stop / h))
+        t = np.arange(n + 1) * h
+        return t, np.asarray(self.signal(t), dtype=float)
+
+
+def step(name, size_deg, stop_time, description):
+    size = size_deg * DEG
+    return Scenario(name, description, stop_time, POSITION_INPUT, lambda t: np.full_like(t, size), step=size)
+
+
+def ramp(name, rate_mdeg_s, stop_time, description):
+    rate = rate_mdeg_s * MDEG
+    return Scenario(name, description, stop_time, POSITION_INPUT, lambda t: rate * t)
+
+
+def sine(freq_hz, amplitude, stop_time, rate_loop=False):
+    """A sine of ``amplitude`` (rad, or rad/s for the rate loop) at ``freq_hz``."""
+    w = 2.0 * math.pi * freq_hz
+    if rate_loop:
+        return Scenario(f"sine-rate-{freq_hz:g}Hz", f"rate-loop sine at {freq_hz:g} Hz", stop_time,
+                        RATE_INPUT, lambda t: amplitude * np.sin(w * t), disconnect=(RATE_OPEN,))
+    return Scenario(f"sine-{freq_hz:g}Hz", f"position sine at {freq_hz:g} Hz", stop_time,
+                    POSITION_INPUT, lambda t: amplitude * np.sin(w * t))
+
+
+SCENARIOS = {
+    "small-step": lambda: step("small-step", 0.02, 3.0, "0.02 deg position step (Fig. 13a)"),
+    "large-step": lambda: step("large-step", 10.0, 20.0, "10 deg position step (Fig. 13b)"),
+    "rate-offset-5": lambda: ramp("rate-offset-5", 5.0, 10.0, "5 mdeg/s rate offset (Fig. 14a)"),
+    "rate-offset-100": lambda: ramp("rate-offset-100", 100.0, 10.0, "100 mdeg/s rate offset (Fig. 14b)"),
+}
+
+
+def get(name):
+    try:
+        return SCENARIOS[name]()
+    except KeyError:
+        raise ScenarioError(f"unknown scenario {name!r}; allowed: {', '.join(SCENARIOS)}, command FILE.csv") from None
+
+
+def from_csv(path):
+    """A position command from a CSV file of time (s), value (deg) rows; a header row is allowed."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"command file {path} not found")
+    times, values = [], []
+    with open(path, newline="") as f:
+        for lineno, row in enumerate(csv.reader(f), start=1):
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) < 2:
+                raise ScenarioError(f"{path}, line {lineno}: {row!r} needs two columns, time (s) and value (deg)")
+            try:
+                t, v = float(row[0]), float(row[1])
+            except ValueError:
+                if lineno == 1 and not times:
+                    continue  # header
+                raise ScenarioError(f"{path}, line {lineno}: {row[:2]!r} is not numeric") from None
+            if not (math.isfinite(t) and math.isfinite(v)):
+                raise ScenarioError(f"{path}, line {lineno}: {row[:2]!r} is not finite")
+            if times and t <= times[-1]:
+                raise ScenarioError(f"{path}, line {lineno}: time {t:g} s is not after the previous "
+                                    f"row's {times[-1]:g} s; rows must be sorted by increasing time")
+            times.append(t)
+            values.append(v * DEG)
+    if not times:
+        raise ScenarioError(f"{path} has no rows; expected time (s), value (deg) rows")
+    if times[0] < 0:
+        raise ScenarioError(f"{path}: first time {times[0]:g} s is negative")
+    tt, vv = np.array(times), np.array(values)
+    stop = max(SAMPLE_TIME, round(times[-1] / SAMPLE_TIME) * SAMPLE_TIME)
+    return Scenario(path.stem, f"position command from {path.name}", stop, POSITION_INPUT,
+                    lambda t: np.interp(t, tt, vv))
