@@ -363,13 +363,14 @@ def jacobi_position_loop_radius(k_rate=None, params=None, pc_output="fmu"):
     return spectral_radius(jacobi_position_loop_ss(k_rate, params, pc_output)[0])
 
 
-def jacobi_stability_limit(params=None, delays=2, loop="rate", pc_output="fmu", hi=None, tol=1e-6):
+def jacobi_stability_limit(params=None, delays=2, loop="rate", pc_output="fmu", lo=0.1, hi=None, tol=1e-6):
     """Largest k_rate for which the Jacobi-coupled loop is stable (spectral radius < 1).
 
     ``loop="rate"``: the rate loop with ``delays`` feedthrough delays; ``loop="position"``:
     the whole position loop (``pc_output`` as in jacobi_position_loop_ss). Bisection on
-    the spectral radius between 0 and ``hi`` (default: the first doubling of 0.1 that
-    is unstable).
+    the spectral radius between ``lo``, which must be stable (the position loop is
+    not at very small k_rate), and ``hi`` (default: the first doubling of ``lo`` that
+    is unstable). The limit found is the first instability above ``lo``.
     """
     if loop == "rate":
         radius = lambda kr: jacobi_rate_loop_radius(kr, params, delays)
@@ -377,11 +378,10 @@ def jacobi_stability_limit(params=None, delays=2, loop="rate", pc_output="fmu", 
         radius = lambda kr: jacobi_position_loop_radius(kr, params, pc_output)
     else:
         raise LinearModelError(f"loop = {loop!r}; allowed: 'rate', 'position'")
-    lo = 1e-6
-    if radius(lo) >= 1.0:
-        raise LinearModelError(f"the Jacobi-coupled {loop} loop is unstable even at k_rate = {lo}")
+    if not radius(lo) < 1.0:
+        raise LinearModelError(f"the Jacobi-coupled {loop} loop is unstable already at k_rate = {lo}")
     if hi is None:
-        hi = 0.1
+        hi = 2.0 * lo
         while radius(hi) < 1.0:
             lo, hi = hi, 2.0 * hi
             if hi > 1e4:

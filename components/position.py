@@ -17,7 +17,8 @@ command is within reach again. ``k_o = a_max / v_max`` (1/s) makes the
 exponential approach from full rate decelerate at exactly ``a_max``.
 
 Position controller: PI on the error between the (preprocessed) command and the
-encoder, with the integral clamped at ``e_i_max``, plus ``k_ff`` times the
+encoder, with the integral clamped at ``e_i_max`` and held while a limiter holds
+the output back in the direction the error pushes (conditional integration), plus ``k_ff`` times the
 command rate (the CPP's output rate, or the command's backward difference with
 the CPP off) through a first-order low-pass of time constant ``tau_ff``; then
 the rate limit ``v_max`` and the acceleration limit ``a_max`` on the sum.
@@ -92,9 +93,12 @@ class PositionController:
             r_f, v_cmd = r, (r - self.r_prev) / self.dt
         e = r_f - y
         ff = self.ff_pole * self.ff + (1.0 - self.ff_pole) * v_cmd
-        u = p["k_p"] * e + p["k_i"] * self.integral + p["k_ff"] * ff
-        u = clamp(u, p["v_max"])
+        demand = p["k_p"] * e + p["k_i"] * self.integral + p["k_ff"] * ff
+        u = clamp(demand, p["v_max"])
         u = self.u + clamp(u - self.u, p["a_max"] * self.dt)
+        # conditional integration: the integral stops while a limiter holds the output
+        # back and the error would push it further (anti-windup beyond the e_i_max clamp)
+        self._hold = (u != demand) and ((demand - u) * e > 0.0)
         return u, e, ff, r_f
 
     def output(self, position_command, encoder_position):
@@ -110,6 +114,7 @@ class PositionController:
         if self.p["cpp_enabled"]:
             self.cpp.advance(position_command)
         self.r_prev = position_command
-        self.integral = clamp(self.integral + e * self.dt, self.p["e_i_max"])
+        if not self._hold:
+            self.integral = clamp(self.integral + e * self.dt, self.p["e_i_max"])
         self.ff = ff
         self.u = u
