@@ -203,7 +203,7 @@ def sine_gain(t, u, y, f, discard=0.0, *, discard_fraction=None):
     pu = complex(coef[1, 0], -coef[2, 0])
     py = complex(coef[1, 1], -coef[2, 1])
     scale = float(np.max(np.abs(u[keep])))
-    if abs(pu) <= 1e-12 * scale or abs(pu) == 0.0:
+    if abs(pu) <= 1e-12 * scale:
         raise AnalysisError(
             f"u has no component at f = {f!r} Hz (amplitude {abs(pu)!r}); "
             "allowed: an input that excites the frequency")
@@ -442,11 +442,12 @@ def steady_state_error(t, err, window):
     _same_length(t, "err", err)
     window = _scalar("window", window, nonnegative=True)
     duration = float(t[-1] - t[0])
-    if window > duration * (1.0 + 1e-12):
+    tol = 1e-6 * float(np.min(np.diff(t))) if t.size > 1 else 0.0   # rounding of sample times
+    if window > duration + tol:
         raise AnalysisError(
             f"window = {window!r} s is longer than the {duration!r} s record; "
             f"allowed: 0 <= window <= {duration!r} s")
-    part = err[t >= t[-1] - window * (1.0 + 1e-12)]
+    part = err[t >= t[-1] - window - tol]
     return SteadyStateError(float(np.mean(part)), float(np.max(np.abs(part))))
 
 

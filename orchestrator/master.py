@@ -61,6 +61,32 @@ class Result:
             raise KeyError(f"no recorded variable {name!r}; recorded: {', '.join(self.columns)}") from None
 
 
+def causal_order(connections, deps):
+    """Connections sorted so that each is read after every input its source output depends on.
+
+    ``connections`` are tuples starting (start, start connector, end, end connector, ...);
+    ``deps[component][output]`` lists the inputs that output depends on (ModelStructure).
+    Inputs that no connection feeds (driven from outside) count as set. Raises MasterError
+    naming the connections of an algebraic loop.
+    """
+    incoming = {(c[2], c[3]) for c in connections}
+    pending = list(connections)
+    done = set()
+    order = []
+    while pending:
+        ready = [c for c in pending
+                 if all((c[0], d) in done or (c[0], d) not in incoming for d in deps[c[0]].get(c[1], []))]
+        if not ready:
+            loop = ", ".join(f"{c[0]}.{c[1]} -> {c[2]}.{c[3]}" for c in pending)
+            raise MasterError(f"algebraic loop: these connections depend on each other through "
+                              f"direct feedthrough: {loop}")
+        for c in ready:
+            pending.remove(c)
+            order.append(c)
+            done.add((c[2], c[3]))
+    return order
+
+
 class _Unit:
     """One FMU instance with its variables resolved to value references."""
 
@@ -76,7 +102,7 @@ class _Unit:
         self.unzipdir = extract(str(fmu_path), unzipdir=str(Path(workdir) / name))
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(callbacks=callbacks, loggingOn=False)
+        self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
         self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
         self.output_vrs = [v.valueReference for v in self.outputs]
         self.deps = {u.variable.name: [d.name for d in (u.dependencies or [])] for u in self.md.outputs}
@@ -211,24 +237,8 @@ class Master:
             self._record.append((unit, vrs))
 
     def _causal_order(self):
-        """Connections sorted so that each is read after every input its source output depends on."""
-        incoming = {(b, bc) for a, ac, b, bc, _, _ in self.connections}
-        pending = list(self.connections)
-        done_inputs = set()
-        order = []
-        while pending:
-            ready = [c for c in pending
-                     if all((c[0], d) in done_inputs or (c[0], d) not in incoming
-                            for d in self.units[c[0]].deps.get(c[1], []))]
-            if not ready:
-                loop = ", ".join(f"{a}.{ac} -> {b}.{bc}" for a, ac, b, bc, _, _ in pending)
-                raise MasterError(f"algebraic loop: these connections depend on each other through "
-                                  f"direct feedthrough: {loop}")
-            for c in ready:
-                pending.remove(c)
-                order.append(c)
-                done_inputs.add((c[2], c[3]))
-        return order
+        deps = {name: u.deps for name, u in self.units.items()}
+        return causal_order(self.connections, deps)
 
     # ------------------------------------------------------------ running
     def run(self, stop_time, inputs=None, progress=None):

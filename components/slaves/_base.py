@@ -8,8 +8,10 @@
 * the slaves are direct feedthrough where their core is: an output getter
   computes this sample's value from the inputs as set, and ``do_step`` only
   advances the state;
-* ``do_step`` refuses (fmi2Error, with a logged reason) any communication
-  step other than the 5 ms sample time.
+* ``do_step`` refuses any communication step other than the 5 ms sample time,
+  with the reason logged at fmi2Error level; the state is left untouched. The
+  call returns fmi2Discard, since pythonfmu 0.7 maps a refused step to it (a
+  Python exception would become fmi2Fatal and kill the instance).
 """
 
 import math
@@ -49,10 +51,6 @@ UNITS = {
     "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, {}),
     "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, {}),
 }
-
-
-class StepSizeError(ValueError):
-    """A communication step the FMU cannot honour."""
 
 
 class TestbedSlave(Fmi2Slave):
@@ -132,7 +130,7 @@ class TestbedSlave(Fmi2Slave):
             msg = (f"{self.modelName}: communication step {step_size!r} s refused; this FMU is sampled "
                    f"at {SAMPLE_TIME} s and accepts only that step")
             self.log(msg, Fmi2Status.error)
-            raise StepSizeError(msg)
+            return False  # pythonfmu 0.7 reports a False do_step as fmi2Discard
         return True
 
     # ------------------------------------------------------------ XML
