@@ -9,7 +9,8 @@ communication points), its default stop time and what it reproduces:
   t = 0 (Fig. 14: steady-state servo error).
 * ``sine``: position (or rate) sine for frequency responses (Figs. 11-12).
 * ``command FILE.csv``: a position command given as time (s), value (deg) rows,
-  linearly interpolated between rows and held after the last.
+  linearly interpolated between rows and held after the last; its results are
+  named ``command-<file name>``, so they never land on the command file itself.
 """
 
 from dataclasses import dataclass
@@ -114,5 +115,5 @@ def from_csv(path):
         raise ScenarioError(f"{path}: first time {times[0]:g} s is negative")
     tt, vv = np.array(times), np.array(values)
     stop = max(SAMPLE_TIME, round(times[-1] / SAMPLE_TIME) * SAMPLE_TIME)
-    return Scenario(path.stem, f"position command from {path.name}", stop, POSITION_INPUT,
+    return Scenario(f"command-{path.stem}", f"position command from {path.name}", stop, POSITION_INPUT,
                     lambda t: np.interp(t, tt, vv))

@@ -1,0 +1,175 @@
+"""The testbed command: scenarios end to end, and bad input refused with a clear message."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from orchestrator.cli import main
+
+ENCODER = 0.0025  # deg, the default encoder resolution
+
+
+@pytest.fixture
+def cli(fmus_dir, tmp_path, capsys):
+    def call(*argv):
+        code = main(["--fmus", str(fmus_dir), *argv])
+        out = capsys.readouterr()
+        return code, out.out, out.err
+    return call
+
+
+def run(cli, tmp_path, *argv):
+    code, out, err = cli("run", *argv, "--out", str(tmp_path), "--quiet")
+    assert code == 0, err
+    name = argv[0] if argv[0] != "command" else "command-" + os.path.splitext(os.path.basename(argv[1]))[0]
+    return pd.read_csv(tmp_path / f"{name}.csv"), json.loads((tmp_path / f"{name}.json").read_text())
+
+
+def settling_time(t, y, target, band):
+    outside = (abs(y - target) > band).to_numpy().nonzero()[0]
+    return t.iloc[outside[-1] + 1] if len(outside) else t.iloc[0]
+
+
+def test_small_step_settles_below_the_encoder_resolution(cli, tmp_path):
+    df, meta = run(cli, tmp_path, "small-step")
+    y = df["Plant.antenna_position"]
+    # settled: within one encoder count (0.0025 deg) of the 0.02 deg command, and staying there
+    assert settling_time(df.time, y, 0.02, ENCODER) < 1.5
+    assert abs(y.iloc[-1] - 0.02) < ENCODER
+    assert meta["columns"]["Plant.antenna_position"]["unit"] == "deg"
+    assert meta["settings"]["master"] == "gauss-seidel"
+    assert set(meta["settings"]["fmu_guids"]) == {"Plant", "RateLoop", "PositionController", "Backlash"}
+    assert meta["settings"]["parameters"]["PositionController"]["v_max"] == {"value": pytest.approx(1.4), "unit": "deg/s"}
+
+
+def test_large_step_respects_rate_and_acceleration_limits_without_overshoot(cli, tmp_path):
+    df, _ = run(cli, tmp_path, "large-step")
+    rate = df["Plant.antenna_rate"]
+    acc = rate.diff() / df.time.diff()
+    assert rate.abs().max() <= 1.4 * (1 + 1e-6)
+    assert acc.abs().max() <= 1.4 * (1 + 1e-6)
+    assert df["Plant.antenna_position"].max() - 10.0 < ENCODER
+    assert abs(df["Plant.antenna_position"].iloc[-1] - 10.0) < ENCODER
+
+
+@pytest.mark.parametrize("name,rate", [("rate-offset-5", 0.005), ("rate-offset-100", 0.1)])
+def test_rate_offsets_leave_no_steady_state_error(cli, tmp_path, name, rate):
+    df, _ = run(cli, tmp_path, name, "--set", "Plant.encoder_resolution=0")
+    err = df["PositionController.position_command"] - df["Plant.antenna_position"]
+    assert err[df.time > 8.0].abs().max() < 1e-6  # deg, i.e. 0.001 mdeg
+    assert err.abs().max() > 1e-5  # there was a transient error to remove
+    df, _ = run(cli, tmp_path, name, "--force")
+    servo = df["PositionController.position_command"] - df["Plant.encoder_position"]
+    assert servo[df.time > 8.0].abs().max() < ENCODER
+
+
+def test_command_file_drives_the_position_command(cli, tmp_path):
+    path = tmp_path / "cmd.csv"
+    path.write_text("time,position\n0,0\n1,0.1\n2,0.1\n")
+    df, _ = run(cli, tmp_path, "command", str(path))
+    assert df.time.iloc[-1] == pytest.approx(2.0)
+    assert df["PositionController.position_command"].iloc[100] == pytest.approx(0.05)  # t = 0.5 s
+    assert abs(df["Plant.antenna_position"].iloc[-1] - 0.1) < ENCODER
+
+
+def test_existing_results_are_not_overwritten_without_force(cli, tmp_path):
+    run(cli, tmp_path, "small-step", "--stop-time", "0.1")
+    before = (tmp_path / "small-step.csv").read_bytes()
+    code, _, err = cli("run", "small-step", "--stop-time", "0.2", "--out", str(tmp_path), "--quiet")
+    assert code == 2 and "already exist" in err and "--force" in err
+    assert (tmp_path / "small-step.csv").read_bytes() == before
+    code, _, _ = cli("run", "small-step", "--stop-time", "0.2", "--out", str(tmp_path), "--quiet", "--force")
+    assert code == 0 and (tmp_path / "small-step.csv").read_bytes() != before
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["run", "medium-step"], "unknown scenario 'medium-step'; allowed: small-step, large-step"),
+    (["run", "small-step", "--set", "Plnt.k_t=1"], "unknown component 'Plnt'; allowed: Plant, RateLoop"),
+    (["run", "small-step", "--set", "RateLoop.kp=1"], "unknown parameter 'kp' of RateLoop; allowed: k_rate, k_rp"),
+    (["run", "small-step", "--set", "RateLoop.k_rate=fast"], "'fast' is not a number"),
+    (["run", "small-step", "--set", "RateLoop.k_rate=nan"], "'nan' is not finite"),
+    (["run", "small-step", "--set", "Backlash.countertorque_ratio=0.3"], "0.3 1 is out of range; allowed: 0 to 0.15"),
+    (["run", "small-step", "--set", "Plant.encoder_resolution=-1"], "-1 deg is out of range; allowed: 0 to 1 deg"),
+    (["run", "small-step", "--set", "Backlash.mode=3"], "Backlash.mode = 3 1 is out of range; allowed: 1 to 2"),
+    (["run", "small-step", "--set", "k_rate=1"], "expected COMPONENT.PARAM=VALUE"),
+    (["run", "small-step", "--stop-time", "-1"], "--stop-time -1.0 must be a positive number"),
+    (["run", "small-step", "--stop-time", "0.0123"], "must be a positive whole multiple of the 0.005 s step"),
+    (["run", "command"], "run command needs a FILE.csv"),
+    (["run", "command", "/nonexistent/cmd.csv"], "command file /nonexistent/cmd.csv not found"),
+])
+def test_bad_arguments_are_refused_with_a_clear_message(cli, tmp_path, argv, message):
+    code, _, err = cli(*argv, "--out", str(tmp_path), "--quiet")
+    assert code == 2
+    assert message in err
+    assert "Traceback" not in err
+    assert not list(tmp_path.glob("*.csv")), "a refused run wrote a result"
+
+
+@pytest.mark.parametrize("rows,message", [
+    ("time,value\n0,0\n1\n", "needs two columns"),
+    ("0,0\n1,abc\n", "'abc'] is not numeric"),
+    ("0,0\n2,1\n1,1\n", "time 1 s is not after the previous row's 2 s"),
+    ("0,0\n1,inf\n", "is not finite"),
+    ("time,value\n", "has no rows"),
+])
+def test_bad_command_files_are_refused(cli, tmp_path, rows, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(rows)
+    code, _, err = cli("run", "command", str(path), "--out", str(tmp_path / "out"), "--quiet")
+    assert code == 2 and message in err
+    assert not (tmp_path / "out" / "bad.csv").exists()
+
+
+def test_missing_and_corrupt_system_files_are_reported(tmp_path, capsys):
+    code = main(["--fmus", str(tmp_path), "run", "small-step", "--out", str(tmp_path / "r"), "--quiet"])
+    assert code == 2 and "testbed.ssp not found; run 'testbed build'" in capsys.readouterr().err
+    (tmp_path / "testbed.ssp").write_bytes(b"not a zip file")
+    code = main(["--fmus", str(tmp_path), "run", "small-step", "--out", str(tmp_path / "r"), "--quiet"])
+    assert code == 2 and "is not a valid SSP package" in capsys.readouterr().err
+
+
+def test_corrupt_fmu_inside_the_package_is_reported(ssp, tmp_path, capsys):
+    import zipfile
+    bad = tmp_path / "testbed.ssp"
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(bad, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            dst.writestr(item, b"garbage" if item.filename == "resources/RateLoop.fmu" else data)
+    code = main(["--fmus", str(tmp_path), "run", "small-step", "--out", str(tmp_path / "r"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "RateLoop" in err and "is not a readable FMU" in err
+
+
+def test_unwritable_results_folder_is_reported(cli, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code, _, err = cli("run", "small-step", "--out", str(blocker), "--quiet")
+    assert code == 2 and f"results folder {blocker} is a file" in err
+    code, _, err = cli("run", "small-step", "--out", str(blocker / "sub"), "--quiet")
+    assert code == 2 and "cannot create results folder" in err
+
+
+def test_jacobi_cli_message_names_the_cause_and_the_stable_set(cli, tmp_path):
+    code, _, err = cli("run", "small-step", "--master", "jacobi", "--out", str(tmp_path), "--quiet")
+    assert code == 2
+    assert "jacobi run diverged" in err and "--set RateLoop.k_rate=" in err
+    assert not (tmp_path / "small-step.csv").exists()
+
+
+def test_list_shows_parameters_with_units_and_defaults(cli):
+    code, out, _ = cli("list")
+    assert code == 0
+    assert "small-step" in out and "rate-offset-100" in out
+    assert "encoder_resolution" in out and "0.0025" in out and "deg" in out
+
+
+def test_the_installed_command_runs(fmus_dir, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "orchestrator", "--fmus", str(fmus_dir), "run", "small-step",
+                           "--stop-time", "0.05", "--out", str(tmp_path), "--quiet"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "small-step.csv").is_file()

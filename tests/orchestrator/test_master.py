@@ -1,0 +1,95 @@
+"""The masters on the four FMUs against the plain-Python loop, and the coupling's consequences."""
+
+import numpy as np
+import pytest
+
+from components.loop import ClosedLoop
+from components.parameters import JACOBI_STABLE, defaults
+from components.units import DEG
+from orchestrator import scenarios
+from orchestrator.master import DivergenceError, Master, MasterError, causal_order
+
+
+def run(ssp, name, params=None, algorithm="gauss-seidel", stop=None, guards=None):
+    s = scenarios.get(name)
+    stop = s.stop_time if stop is None else stop
+    t, u = s.samples(stop)
+    with Master(ssp, params, algorithm=algorithm, guards=guards) as m:
+        return m.run(stop, {s.input: u}), u
+
+
+def reference(name, params=None, stop=None):
+    s = scenarios.get(name)
+    t, u = s.samples(s.stop_time if stop is None else stop)
+    loop = ClosedLoop(params)
+    return [loop.step(v / DEG) for v in u]
+
+
+@pytest.mark.parametrize("name,stop", [("small-step", 3.0), ("large-step", 20.0)])
+def test_gauss_seidel_on_the_fmus_equals_the_plain_python_loop(ssp, name, stop):
+    res, _ = run(ssp, name, stop=stop)
+    ref = reference(name, stop=stop)
+    for col in ("antenna_position", "encoder_position", "antenna_rate"):
+        got = res[f"Plant.{col}"] / DEG
+        want = np.array([o[col] for o in ref]) / DEG
+        assert np.max(np.abs(got - want)) <= 1e-12
+    want_rate_cmd = np.array([o["rate_command"] for o in ref])
+    assert np.array_equal(res["PositionController.rate_command"], want_rate_cmd)
+
+
+def test_causal_order_follows_the_declared_dependencies():
+    conns = [("B", "y", "C", "u"), ("A", "y", "B", "u"), ("C", "y", "A", "u")]
+    deps = {"A": {"y": []}, "B": {"y": ["u"]}, "C": {"y": ["u"]}}
+    assert [c[0] for c in causal_order(conns, deps)] == ["A", "B", "C"]
+    deps["A"]["y"] = ["u"]  # now every output feeds through: an algebraic loop
+    with pytest.raises(MasterError, match="algebraic loop"):
+        causal_order(conns, deps)
+
+
+def test_jacobi_with_the_paper_gains_stops_with_a_reason(ssp):
+    v_max = defaults("PositionController")["v_max"]
+    with pytest.raises(DivergenceError, match=r"jacobi run diverged: \|Plant.antenna_rate\|"):
+        run(ssp, "small-step", algorithm="jacobi", guards={"Plant.antenna_rate": 10 * v_max})
+
+
+def test_jacobi_with_the_jacobi_stable_set_completes_and_settles(ssp):
+    params = {}
+    for key, value in JACOBI_STABLE.items():
+        comp, name = key.split(".")
+        params.setdefault(comp, {})[name] = value
+    v_max = defaults("PositionController")["v_max"]
+    res, _ = run(ssp, "small-step", params, algorithm="jacobi", guards={"Plant.antenna_rate": 10 * v_max})
+    y = res["Plant.antenna_position"] / DEG
+    assert abs(y[-1] - 0.02) < 0.0025
+
+
+def test_countertorque_keeps_the_backlash_closed_at_rest(ssp):
+    res, _ = run(ssp, "small-step", {"Plant": {"encoder_resolution": 0.0}, "Backlash": {"mode": 1}}, stop=3.0)
+    m1, m2 = res["Plant.mesh_torque_1"], res["Plant.mesh_torque_2"]
+    late = res.time > 2.0
+    # both pinions loaded, in opposite directions, all the time after the first contact
+    assert np.all(m1[late] < 0) and np.all(m2[late] > 0)
+    dT = 0.5 * 0.05 * defaults("Backlash")["T_max"] * defaults("Plant")["N_g"]
+    assert np.median(m2[late]) == pytest.approx(dT, rel=0.05)
+
+
+def test_without_countertorque_a_reversal_shows_the_gap(ssp):
+    backlash = defaults("Plant")["backlash"]
+    s = scenarios.sine(0.5, 0.05 * DEG, 4.0)
+    t, u = s.samples()
+    params = {"Plant": {"encoder_resolution": 0.0}, "Backlash": {"countertorque_ratio": 0.0}}
+    with Master(ssp, params) as m:
+        res = m.run(4.0, {s.input: u})
+    gap = res["Plant.motor_position_1"] - res["Plant.antenna_position"]
+    late = res.time > 1.0
+    # the pinion crosses the whole dead zone at each reversal
+    assert np.ptp(gap[late]) == pytest.approx(backlash, rel=0.15)
+    with Master(ssp, {"Plant": {"encoder_resolution": 0.0}}) as m:
+        closed = m.run(4.0, {s.input: u})
+    gap_closed = closed["Plant.motor_position_1"] - closed["Plant.antenna_position"]
+    assert np.ptp(gap_closed[late]) < 0.05 * backlash
+
+
+def test_an_unknown_parameter_is_refused_before_running(ssp):
+    with pytest.raises(MasterError, match="Plant has no parameter 'k_pp'"):
+        Master(ssp, {"Plant": {"k_pp": 1.0}})
