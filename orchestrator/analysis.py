@@ -50,22 +50,27 @@ class SteadyStateError(NamedTuple):
 
 
 # ------------------------------------------------------------------ checks
+def _num(x):
+    """repr of a number as Python writes it (``1.0``, not ``np.float64(1.0)``)."""
+    return repr(x.item()) if isinstance(x, np.generic) else repr(x)
+
+
 def _scalar(name, value, *, positive=False, nonnegative=False, negative=False):
     """A finite real scalar as float, or AnalysisError naming it."""
     if isinstance(value, (bool, np.bool_)) or np.ndim(value) != 0:
-        raise AnalysisError(f"{name} = {value!r} is not allowed; allowed: a finite real number")
+        raise AnalysisError(f"{name} = {_num(value)} is not allowed; allowed: a finite real number")
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise AnalysisError(f"{name} = {value!r} is not allowed; allowed: a finite real number") from None
+        raise AnalysisError(f"{name} = {_num(value)} is not allowed; allowed: a finite real number") from None
     if isinstance(value, complex) or not math.isfinite(x):
-        raise AnalysisError(f"{name} = {value!r} is not allowed; allowed: a finite real number")
+        raise AnalysisError(f"{name} = {_num(value)} is not allowed; allowed: a finite real number")
     if positive and not x > 0.0:
-        raise AnalysisError(f"{name} = {value!r} is not allowed; allowed: a finite number > 0")
+        raise AnalysisError(f"{name} = {_num(value)} is not allowed; allowed: a finite number > 0")
     if nonnegative and not x >= 0.0:
-        raise AnalysisError(f"{name} = {value!r} is not allowed; allowed: a finite number >= 0")
+        raise AnalysisError(f"{name} = {_num(value)} is not allowed; allowed: a finite number >= 0")
     if negative and not x < 0.0:
-        raise AnalysisError(f"{name} = {value!r} is not allowed; allowed: a finite number < 0")
+        raise AnalysisError(f"{name} = {_num(value)} is not allowed; allowed: a finite number < 0")
     return x
 
 
@@ -83,7 +88,7 @@ def _array(name, values, *, complex_ok=False, min_len=1):
     bad = ~np.isfinite(a)
     if bad.any():
         k = int(np.argmax(bad))
-        raise AnalysisError(f"{name}[{k}] = {a[k]!r} is not finite; allowed: finite numbers only")
+        raise AnalysisError(f"{name}[{k}] = {_num(a[k])} is not finite; allowed: finite numbers only")
     return a
 
 
@@ -94,7 +99,7 @@ def _time(t, min_len=1):
         if not (steps > 0.0).all():
             k = int(np.argmax(~(steps > 0.0)))
             raise AnalysisError(
-                f"t[{k + 1}] = {t[k + 1]!r} does not follow t[{k}] = {t[k]!r}; "
+                f"t[{k + 1}] = {_num(t[k + 1])} does not follow t[{k}] = {_num(t[k])}; "
                 "allowed: strictly increasing times (s)")
     return t
 
@@ -161,24 +166,24 @@ def sine_gain(t, u, y, f, discard=0.0, *, discard_fraction=None):
     if discard_fraction is not None:
         if discard != 0.0:
             raise AnalysisError(
-                f"discard = {discard!r} s and discard_fraction = {discard_fraction!r} were both given; "
+                f"discard = {discard!r} s and discard_fraction = {_num(discard_fraction)} were both given; "
                 "allowed: one of them")
         frac = _scalar("discard_fraction", discard_fraction, nonnegative=True)
         if not frac < 1.0:
             raise AnalysisError(
-                f"discard_fraction = {discard_fraction!r} is not allowed; allowed: 0 <= discard_fraction < 1")
+                f"discard_fraction = {_num(discard_fraction)} is not allowed; allowed: 0 <= discard_fraction < 1")
         discard = frac * duration
     if not discard < duration:
         raise AnalysisError(
-            f"discard = {discard!r} s leaves nothing of a {duration!r} s record; "
-            f"allowed: 0 <= discard < {duration!r} s")
+            f"discard = {discard!r} s leaves nothing of a {_num(duration)} s record; "
+            f"allowed: 0 <= discard < {_num(duration)} s")
 
     kept = duration - discard
     periods = math.floor(kept * f * (1.0 + 1e-12))   # a window of exactly n periods counts n
     if periods < 1:
         raise AnalysisError(
-            f"f = {f!r} Hz: the kept {kept!r} s of the record hold less than one period; "
-            f"allowed: f >= {1.0 / kept!r} Hz, or a longer record or a smaller discard")
+            f"f = {f!r} Hz: the kept {_num(kept)} s of the record hold less than one period; "
+            f"allowed: f >= {_num(1.0 / kept)} Hz, or a longer record or a smaller discard")
     dt_min = float(np.min(np.diff(t)))
     start = t[-1] - periods / f
     keep = t > start + 1e-6 * dt_min          # half-open window (start, t[-1]]
@@ -189,8 +194,8 @@ def sine_gain(t, u, y, f, discard=0.0, *, discard_fraction=None):
     nyquist = 0.5 / dt_max
     if not f < nyquist:
         raise AnalysisError(
-            f"f = {f!r} Hz is not below the Nyquist frequency {nyquist!r} Hz of the "
-            f"{dt_max!r} s sampling; allowed: 0 < f < {nyquist!r} Hz")
+            f"f = {f!r} Hz is not below the Nyquist frequency {_num(nyquist)} Hz of the "
+            f"{_num(dt_max)} s sampling; allowed: 0 < f < {_num(nyquist)} Hz")
 
     w = 2.0 * math.pi * f
     phase = w * (tk - tk[0])
@@ -205,7 +210,7 @@ def sine_gain(t, u, y, f, discard=0.0, *, discard_fraction=None):
     scale = float(np.max(np.abs(u[keep])))
     if abs(pu) <= 1e-12 * scale:
         raise AnalysisError(
-            f"u has no component at f = {f!r} Hz (amplitude {abs(pu)!r}); "
+            f"u has no component at f = {f!r} Hz (amplitude {_num(abs(pu))}); "
             "allowed: an input that excites the frequency")
     return py / pu
 
@@ -259,23 +264,23 @@ def bandwidth_hz(freqs, gains, dbdrop=-3.0, reference=None):
             f"gains has {gains.size} values and freqs has {freqs.size}; allowed: as many as freqs")
     if not (freqs > 0.0).all():
         k = int(np.argmax(~(freqs > 0.0)))
-        raise AnalysisError(f"freqs[{k}] = {freqs[k]!r} Hz is not allowed; allowed: frequencies > 0 Hz")
+        raise AnalysisError(f"freqs[{k}] = {_num(freqs[k])} Hz is not allowed; allowed: frequencies > 0 Hz")
     if freqs.size > 1 and not (np.diff(freqs) > 0.0).all():
         k = int(np.argmax(~(np.diff(freqs) > 0.0)))
         raise AnalysisError(
-            f"freqs[{k + 1}] = {freqs[k + 1]!r} Hz does not follow freqs[{k}] = {freqs[k]!r} Hz; "
+            f"freqs[{k + 1}] = {_num(freqs[k + 1])} Hz does not follow freqs[{k}] = {_num(freqs[k])} Hz; "
             "allowed: strictly increasing frequencies")
     mag = np.abs(gains)
     if reference is None:
         ref = float(mag[0])
-        ref_name = f"gains[0] = {gains[0]!r}"
+        ref_name = f"gains[0] = {_num(gains[0])}"
     else:
         if isinstance(reference, (bool, np.bool_)) or np.ndim(reference) != 0:
-            raise AnalysisError(f"reference = {reference!r} is not allowed; allowed: a finite nonzero scalar")
+            raise AnalysisError(f"reference = {_num(reference)} is not allowed; allowed: a finite nonzero scalar")
         ref = abs(complex(reference))
         if not math.isfinite(ref):
-            raise AnalysisError(f"reference = {reference!r} is not allowed; allowed: a finite nonzero scalar")
-        ref_name = f"reference = {reference!r}"
+            raise AnalysisError(f"reference = {_num(reference)} is not allowed; allowed: a finite nonzero scalar")
+        ref_name = f"reference = {_num(reference)}"
     if ref == 0.0:
         raise AnalysisError(f"{ref_name} is zero; allowed: a nonzero low-frequency gain")
     with np.errstate(divide="ignore"):
@@ -286,7 +291,7 @@ def bandwidth_hz(freqs, gains, dbdrop=-3.0, reference=None):
     k = int(below[0])
     if k == 0:
         raise AnalysisError(
-            f"the gain at the lowest frequency, {freqs[0]!r} Hz, is already {level[0]!r} dB "
+            f"the gain at the lowest frequency, {_num(freqs[0])} Hz, is already {_num(level[0])} dB "
             f"relative to {ref_name}, at or below dbdrop = {dbdrop!r} dB; allowed: a gain above "
             "dbdrop at the lowest frequency (start the grid lower, or check the reference)")
     x0, x1 = math.log10(freqs[k - 1]), math.log10(freqs[k])
@@ -445,8 +450,8 @@ def steady_state_error(t, err, window):
     tol = 1e-6 * float(np.min(np.diff(t))) if t.size > 1 else 0.0   # rounding of sample times
     if window > duration + tol:
         raise AnalysisError(
-            f"window = {window!r} s is longer than the {duration!r} s record; "
-            f"allowed: 0 <= window <= {duration!r} s")
+            f"window = {window!r} s is longer than the {_num(duration)} s record; "
+            f"allowed: 0 <= window <= {_num(duration)} s")
     part = err[t >= t[-1] - window - tol]
     return SteadyStateError(float(np.mean(part)), float(np.max(np.abs(part))))
 
