@@ -162,7 +162,7 @@ def sine_gain(t, u, y, f, discard=0.0, *, discard_fraction=None):
     _same_length(t, "y", y)
     f = _scalar("f", f, positive=True)
     discard = _scalar("discard", discard, nonnegative=True)
-    duration = t[-1] - t[0]
+    duration = float(t[-1] - t[0])
     if discard_fraction is not None:
         if discard != 0.0:
             raise AnalysisError(

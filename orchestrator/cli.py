@@ -21,6 +21,9 @@ from components.parameters import COMPONENTS, JACOBI_STABLE, ParameterError, fro
 
 EXIT_USAGE = 2
 
+EXTRA_COMMANDS = ()
+"""Modules with an ``add_parser(subparsers)`` that registers one more subcommand."""
+
 
 class CliError(ValueError):
     """A command-line argument that cannot be used."""
@@ -191,6 +194,10 @@ def build_parser():
     p.add_argument("--force", action="store_true", help="overwrite existing result files")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(execute=cmd_run)
+
+    import importlib
+    for module in EXTRA_COMMANDS:
+        importlib.import_module(module).add_parser(sub)
     return parser
 
 

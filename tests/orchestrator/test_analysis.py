@@ -53,16 +53,19 @@ def test_bandwidth_interpolates_in_log_frequency():
 
 def test_bandwidth_uses_reference_and_first_drop():
     freqs = np.array([1.0, 2.0, 4.0, 8.0, 16.0])
-    # a resonant peak (+6 dB) then a drop: relative to gains[0] it crosses -3 dB between 8 and 16 Hz
+    # a resonant peak (+6 dB) then a drop: relative to gains[0] = 1 the level is
+    # 0, +6.0, 0, -0.9, -20 dB: the first crossing of -3 dB lies between 8 and 16 Hz
     gains = np.array([1.0, 2.0, 1.0, 0.9, 0.1])
     bw = bandwidth_hz(freqs, gains)
     assert 8.0 < bw < 16.0
-    # relative to a reference of 2 the first point at or below -3 dB is 4 Hz (-6 dB)
-    bw_ref = bandwidth_hz(freqs, gains, reference=2.0)
-    assert 2.0 < bw_ref < 4.0
-    # the reference is a magnitude: a complex or negative reference of the same size agrees
-    assert bandwidth_hz(freqs, gains, reference=-2.0) == bw_ref
-    assert bandwidth_hz(freqs, gains, reference=2.0j) == bw_ref
+    x = math.log10(8.0) + (-3.0 - 20 * math.log10(0.9)) / (20 * math.log10(0.1 / 0.9)) * math.log10(2.0)
+    assert bw == pytest.approx(10.0 ** x, rel=1e-12)
+    # relative to a reference of 1.3 the level at 8 Hz is -3.19 dB: crossing between 4 and 8 Hz
+    bw_ref = bandwidth_hz(freqs, gains, reference=1.3)
+    assert 4.0 < bw_ref < 8.0
+    # the reference is a magnitude: a negative or complex reference of the same size agrees
+    assert bandwidth_hz(freqs, gains, reference=-1.3) == bw_ref
+    assert bandwidth_hz(freqs, gains, reference=1.3j) == bw_ref
 
 
 def test_bandwidth_is_nan_when_the_gain_never_drops():
@@ -198,10 +201,10 @@ def test_settling_time_coarse_record_is_the_first_sample_inside():
 
 def test_settling_time_definition_edges():
     t = np.arange(6) * 0.1 + 2.0            # measured from t[0] = 2 s
-    y = np.array([0.0, 0.5, 1.2, 0.95, 1.01, 1.0])
+    y = np.array([0.0, 0.5, 1.2, 0.96, 1.01, 1.0])
     # relative band: 5 % of the unit step; last sample outside is y[2] = 1.2 -> t[3] - t[0]
     assert settling_time(t, y, 1.0, 0.05) == pytest.approx(0.3)
-    # absolute band 0.02: y[3] = 0.95 is outside -> t[4] - t[0]
+    # absolute band 0.02: y[3] = 0.96 is outside -> t[4] - t[0]
     assert settling_time(t, y, 1.0, 0.02, relative=False) == pytest.approx(0.4)
     # a sample exactly on the edge is inside
     assert settling_time(t, np.array([0.0, 1.0, 1.5, 1.0, 1.0, 1.0]), 1.0, 0.5) == pytest.approx(0.1)
@@ -211,8 +214,11 @@ def test_settling_time_definition_edges():
     assert settling_time(t, np.r_[0.0, 1.0, 1.0, 1.0, 1.0, 1.5], 1.0, 0.05) == math.inf
     # relative to the step size, not to the target: a step from 10 to 11
     assert settling_time(t, 10.0 + y, 11.0, 0.05) == pytest.approx(0.3)
-    # interpolation: from 1.2 at 0.2 s to 0.95 at 0.3 s, the 5 % edge 1.05 is met at 0.26 s
-    assert settling_time(t, y, 1.0, 0.05, interpolate=True) == pytest.approx(0.26)
+    # interpolation: from 1.2 at 0.2 s to 0.96 at 0.3 s, the 5 % edge 1.05 is met at 0.2625 s
+    assert settling_time(t, y, 1.0, 0.05, interpolate=True) == pytest.approx(0.2625)
+    # ... and from below: 0.5 at 0.1 s to 1.2 at 0.2 s enters the 0.4 band at 0.6, at 0.1143 s
+    assert settling_time(t, np.r_[0.0, 0.5, 1.2, 1.0, 1.0, 1.0], 1.0, 0.4, interpolate=True) \
+        == pytest.approx(0.1 + 0.1 / 0.7)
 
 
 def test_overshoot_is_a_nonnegative_fraction_for_either_direction():
