@@ -54,15 +54,12 @@ from scipy.optimize import brentq
 
 from .backlash import Backlash
 from .parameters import SAMPLE_TIME
-from .plant import I1, I2, N_STATE, TA, TM1, TM2, WA, WM1, WM2, Plant
+from .plant import N_STATE, TA, TM1, TM2, WA, WM1, WM2, Plant
 from .position import PositionController
 from .rate_loop import RateLoop
 
 CONTACT_MODE = (-1, 1)
 """Contact mode of the preloaded meshes (motor 1 pushes negative, motor 2 positive)."""
-
-HALF_POWER = 1.0 / math.sqrt(2.0)
-"""The -3 dB (half-power, -3.01 dB) level of the bandwidth, relative to the DC gain."""
 
 
 class LinearModelError(ValueError):
@@ -225,13 +222,20 @@ def dc_gain(ss):
     return freq_response(ss, [0.0])[0].real
 
 
-def bandwidth(ss, level=HALF_POWER, grid_hz=0.005):
-    """-3 dB bandwidth (Hz): first frequency where |G| falls below ``level`` |G(0)|.
+def bandwidth(ss, dbdrop=-3.0, grid_hz=0.005):
+    """Bandwidth (Hz): the first frequency where |G| falls ``dbdrop`` dB below |G(0)|.
 
-    Searched on a grid of ``grid_hz`` steps up to the Nyquist frequency 1 / (2 dt)
-    and refined by root finding between the bracketing grid points. Returns nan
-    if the magnitude never falls that low below Nyquist.
+    ``dbdrop`` is -3 dB by default, as ``orchestrator.analysis.bandwidth_hz``
+    (NOTES.md: "the frequency where the closed-loop magnitude first falls 3 dB
+    below its low-frequency value"); ``20 log10(1/sqrt(2))`` is the half-power
+    point exactly. The magnitude is scanned on a grid of ``grid_hz`` steps up to
+    the Nyquist frequency 1 / (2 dt) and the first crossing refined by root
+    finding between its bracketing grid points. Returns nan if the magnitude
+    never falls that low below Nyquist.
     """
+    if not (math.isfinite(dbdrop) and dbdrop < 0.0):
+        raise LinearModelError(f"dbdrop = {dbdrop!r}; allowed: a negative finite number of dB")
+    level = 10.0 ** (dbdrop / 20.0)
     dt = ss[4]
     nyq = 0.5 / dt
     g0 = abs(dc_gain(ss))
@@ -420,5 +424,6 @@ if __name__ == "__main__":
     for key, value in summary().items():
         print(f"{key} = {value:.4g}")
     for kr in (1.2, 0.6, 0.3):
+        top = np.sort(np.abs(np.linalg.eigvals(jacobi_position_loop_ss(kr)[0])))[::-1][:4]
         print(f"k_rate = {kr}: Jacobi rate-loop radius {jacobi_rate_loop_radius(kr):.4f}, "
-              f"position-loop radius {jacobi_position_loop_radius(kr):.5f}")
+              f"position-loop radius {top[0]:.5f} (largest |poles| {', '.join(f'{v:.4f}' for v in top)})")

@@ -95,10 +95,14 @@ class PositionController:
         ff = self.ff_pole * self.ff + (1.0 - self.ff_pole) * v_cmd
         demand = p["k_p"] * e + p["k_i"] * self.integral + p["k_ff"] * ff
         u = clamp(demand, p["v_max"])
-        u = self.u + clamp(u - self.u, p["a_max"] * self.dt)
+        du = u - self.u
+        dv = p["a_max"] * self.dt
+        limited = u != demand or abs(du) > dv
+        if abs(du) > dv:
+            u = self.u + clamp(du, dv)
         # conditional integration: the integral stops while a limiter holds the output
         # back and the error would push it further (anti-windup beyond the e_i_max clamp)
-        self._hold = (u != demand) and ((demand - u) * e > 0.0)
+        self._hold = limited and (demand - u) * e > 0.0
         return u, e, ff, r_f
 
     def output(self, position_command, encoder_position):
