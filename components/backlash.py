@@ -61,7 +61,7 @@ class Backlash:
         if unknown:
             raise ValueError(f"unknown Backlash parameter(s) {sorted(unknown)}; allowed: {', '.join(p)}")
         p.update(params)
-        if int(p["mode"]) not in (1, 2):
+        if p["mode"] not in (1, 2) or isinstance(p["mode"], bool):
             raise ValueError(f"Backlash mode {p['mode']!r} is not allowed; allowed: 1 (constant), 2 (load-dependent)")
         if p["theta_2"] <= p["theta_1"]:
             raise ValueError(f"Backlash theta_2 = {p['theta_2']} must exceed theta_1 = {p['theta_1']}")

@@ -67,7 +67,7 @@ _PARAMS = [
     Param("k_ip", 46.3, "V/A", "Current-feedback gain of the amplifier (armature volts per ampere of current error)",
           "chosen: a PI current amplifier whose integral gain k_ip R_a / L_a cancels the electrical "
           "pole, so the current loop is first order at k_ip / L_a = 2 pi 1 kHz (14x the rate loop) "
-          "and rejects the back-EMF", "Plant",
+          "and rejects the back-EMF at constant speed", "Plant",
           min=0.0, max=1e5, origin="chosen"),
     Param("T_max", 2.06, "N.m", "Maximal motor torque (amplifier current limit times k_t)",
           "chosen: 10 A peak amplifier current times k_t", "Plant",
@@ -186,8 +186,9 @@ def check(component, name, value):
                 return True
             if low in ("0", "false", "no", "off"):
                 return False
-            raise ParameterError(f"{component}.{name} = {value!r} is not a Boolean; allowed: true, false")
-        return bool(value)
+        elif isinstance(value, bool) or (isinstance(value, (int, float)) and value in (0, 1)):
+            return bool(value)
+        raise ParameterError(f"{component}.{name} = {value!r} is not a Boolean; allowed: true, false (or 1, 0)")
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -228,8 +229,8 @@ def markdown():
              "|---|---|---|---|---|---|---|"]
     for p in _PARAMS:
         unit = p.display_unit or p.unit
-        lines.append(f"| {p.component} | `{p.name}` | {p.display_value():.6g} | {unit} | {p.origin} | "
-                     f"{p.description} | {p.source} |")
+        cells = [p.component, f"`{p.name}`", f"{p.display_value():.6g}", unit, p.origin, p.description, p.source]
+        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
     return "\n".join(lines) + "\n"
 
 

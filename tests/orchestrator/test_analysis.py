@@ -218,7 +218,7 @@ def test_settling_time_definition_edges():
     assert settling_time(t, y, 1.0, 0.05, interpolate=True) == pytest.approx(0.2625)
     # ... and from below: 0.5 at 0.1 s to 1.2 at 0.2 s enters the 0.4 band at 0.6, at 0.1143 s
     assert settling_time(t, np.r_[0.0, 0.5, 1.2, 1.0, 1.0, 1.0], 1.0, 0.4, interpolate=True) \
-        == pytest.approx(0.1 + 0.1 / 0.7)
+        == pytest.approx(0.1 + 0.1 * (0.1 / 0.7))
 
 
 def test_overshoot_is_a_nonnegative_fraction_for_either_direction():
