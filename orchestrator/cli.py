@@ -21,7 +21,7 @@ from components.parameters import COMPONENTS, JACOBI_STABLE, ParameterError, fro
 
 EXIT_USAGE = 2
 
-EXTRA_COMMANDS = ()
+EXTRA_COMMANDS = ("orchestrator.reproduce",)
 """Modules with an ``add_parser(subparsers)`` that registers one more subcommand."""
 
 
