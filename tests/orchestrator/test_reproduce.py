@@ -1,0 +1,95 @@
+"""Table 3 reproduced through the FMUs (co-simulated), against the paper and the linear model."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from components import linear
+from components.units import DEG
+from orchestrator import reproduce
+from orchestrator.cli import main
+
+IDEAL = reproduce.IDEAL
+
+
+def measured_bandwidth(ssp, loop, freqs, amplitude, params):
+    freqs = np.asarray(freqs, float)
+    g = reproduce.measure_response(ssp, loop, freqs, amplitude, params)
+    return reproduce.bandwidth(freqs, g, loop)
+
+
+@pytest.mark.slow
+def test_rate_loop_bandwidth(ssp):
+    # Table 3 / Fig. 11: rate-loop bandwidth 70 Hz
+    bw = measured_bandwidth(ssp, "rate", [0.5, 60, 65, 70, 75, 80], reproduce.RATE_AMPLITUDE, IDEAL)
+    assert 63.0 <= bw <= 77.0
+    assert bw == pytest.approx(linear.bandwidth(linear.rate_loop_ss()), rel=0.05)
+
+
+@pytest.mark.slow
+def test_position_loop_bandwidth_with_feedforward(ssp):
+    # Table 3 / Fig. 12: 16 Hz with feedforward
+    bw = measured_bandwidth(ssp, "position", [12, 14, 15, 16, 17, 18, 20], reproduce.POSITION_AMPLITUDE, IDEAL)
+    assert 14.4 <= bw <= 17.6
+    assert bw == pytest.approx(linear.bandwidth(linear.position_loop_ss()), rel=0.05)
+
+
+@pytest.mark.slow
+def test_position_loop_bandwidth_without_feedforward(ssp):
+    # Fig. 12: 1.6 Hz without feedforward
+    params = {"Plant": {"encoder_resolution": 0.0}, "PositionController": {"k_ff": 0.0}}
+    bw = measured_bandwidth(ssp, "position", [1.2, 1.4, 1.5, 1.6, 1.8], reproduce.POSITION_AMPLITUDE, params)
+    assert 1.44 <= bw <= 1.76
+    lin = linear.bandwidth(linear.position_loop_ss({"PositionController": {"k_ff": 0.0}}))
+    assert bw == pytest.approx(lin, rel=0.05)
+
+
+@pytest.mark.slow
+def test_a_large_sine_is_not_linear(ssp):
+    # at 16 Hz the acceleration limit cuts in above 0.14 mdeg: the gain of a 1 mdeg sine falls
+    f = np.array([16.0])
+    small = abs(reproduce.measure_response(ssp, "position", f, 1e-6 * DEG, IDEAL)[0])
+    large = abs(reproduce.measure_response(ssp, "position", f, 1e-3 * DEG, IDEAL)[0])
+    assert large < 0.8 * small
+
+
+def test_small_step_settling_time_follows_the_cpp_law(ssp):
+    # Table 3: 0.7 s. Not reached with Eq. (4) as printed (REPORT.md): the error halves at
+    # k_o = 1/s (ln 2 = 0.69 s) before k_v = 5/s finishes: ln(10 mdeg / 0.4 mdeg) / 5 = 0.64 s more
+    res, _ = reproduce.run_scenario(ssp, "small-step", IDEAL)
+    m = reproduce.step_metrics(res.time, res["Plant.antenna_position"] / DEG, 0.02)
+    assert m["settling_2pct"] == pytest.approx(math.log(2) / 1.0 + math.log(10 / 0.4) / 5.0, abs=0.05)
+    assert m["settling_2pct"] < 2.0  # Section IV: the requirement, 2 s or less
+    assert m["overshoot"] < 0.01
+
+
+@pytest.mark.parametrize("name", ["rate-offset-5", "rate-offset-100"])
+def test_rate_offset_steady_state_error_is_zero(ssp, name):
+    # Table 3: steady-state error 0 mdeg
+    from orchestrator import analysis
+    res, u = reproduce.run_scenario(ssp, name, IDEAL)
+    err = (u - res["Plant.antenna_position"]) / DEG * 1e3
+    assert analysis.steady_state_error(res.time, err, 2.0).max_abs < 1e-3
+    res, u = reproduce.run_scenario(ssp, name)
+    err = (u - res["Plant.encoder_position"]) / DEG * 1e3
+    assert analysis.steady_state_error(res.time, err, 2.0).max_abs < 2.5
+
+
+@pytest.mark.slow
+def test_reproduce_writes_table3_report_and_plots(fmus_dir, tmp_path, capsys):
+    assert main(["--fmus", str(fmus_dir), "reproduce", "--out", str(tmp_path), "--quiet"]) == 0
+    for name in reproduce.FILES:
+        assert (tmp_path / name).is_file(), name
+    table = pd.read_csv(tmp_path / "table3.csv")
+    assert list(table.columns) == ["quantity", "unit", "paper", "model", "method"]
+    assert len(table) == 6
+    rate = table[table.quantity == "Rate-loop bandwidth"].iloc[0]
+    assert 63 <= rate.model <= 77
+    report = (tmp_path / "REPORT.md").read_text()
+    assert "![Fig. 11](fig11_rate_loop.png)" in report and "not reached" in report
+    assert (tmp_path / "fig12_position_loop.png").read_bytes()[:4] == b"\x89PNG"
+    # a second run does not overwrite without --force
+    assert main(["--fmus", str(fmus_dir), "reproduce", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "already exist" in capsys.readouterr().err
