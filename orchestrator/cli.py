@@ -63,8 +63,17 @@ def guards_for(params):
 
 
 def _progress(label):
+    """Progress on stderr: a live percentage on a terminal, a line per quarter otherwise."""
+    tty = sys.stderr.isatty()
+    state = {"last": -1}
+
     def show(k, n):
-        sys.stderr.write(f"\r{label}: {100 * k // n:3d} %")
+        pct = 100 * k // n
+        if tty:
+            sys.stderr.write(f"\r{label}: {pct:3d} %")
+        elif pct // 25 != state["last"] // 25:
+            sys.stderr.write(f"{label}: {pct} %\n")
+        state["last"] = pct
         sys.stderr.flush()
     return show
 
@@ -127,7 +136,7 @@ def run_scenario(scenario, args, params):
         try:
             result = m.run(stop, {scenario.input: u}, progress=None if args.quiet else _progress(scenario.name))
         finally:
-            if not args.quiet:
+            if not args.quiet and sys.stderr.isatty():
                 sys.stderr.write("\n")
     return result, u
 
