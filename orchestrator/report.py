@@ -200,7 +200,23 @@ def _diff(measured, lin):
             float(np.max(np.abs(np.degrees(np.angle(measured / lin))))))
 
 
+def pi_loop_bandwidth(k_p, k_i):
+    """-3 dB bandwidth (Hz) of (k_p s + k_i) / (s^2 + k_p s + k_i): the PI loop over an ideal rate loop."""
+    # |k_p j w + k_i|^2 = |k_i - w^2 + j k_p w|^2 / 2  ->  w^4 - (k_p^2 + 2 k_i) w^2 - k_i^2 = 0
+    b = k_p ** 2 + 2 * k_i
+    w2 = 0.5 * (b + math.sqrt(b * b + 4 * k_i ** 2))
+    return math.sqrt(w2) / (2 * math.pi)
+
+
 def write(out, rows, bw, small_ideal, small_enc, large, sse, amp, sens, rate, position):
+    pc = parameters.defaults("PositionController")
+    pi_bw = pi_loop_bandwidth(pc["k_p"], pc["k_i"])
+    tau_slow = 1.0 / (0.5 * (pc["k_p"] - math.sqrt(pc["k_p"] ** 2 - 4 * pc["k_i"])))
+    no_filter = sens[(sens.parameter == "PositionController.tau_ff") & sens.value.str.startswith("0 ")]
+    no_filter_bw = float(no_filter.pos_bw_ff_hz.iloc[0]) if len(no_filter) else math.nan
+    e_o = pc["e_o"] / DEG
+    phase1 = math.log(0.02 / e_o) / pc["k_o"]
+    phase2 = math.log(e_o / (0.02 * 0.02)) / pc["k_v"]
     f_r, g_r, l_r = rate
     f_p, ff, noff, l_ff, l_noff = position
     d_rate, d_ff, d_noff = _diff(g_r, l_r), _diff(ff, l_ff), _diff(noff, l_noff)
@@ -220,6 +236,7 @@ def write(out, rows, bw, small_ideal, small_enc, large, sse, amp, sens, rate, po
         "|---|---|---|---|---|",
     ]
     for q, unit, paper, model, method in rows:
+        method = method.replace("|", "\\|")
         lines.append(f"| {q} | {_fmt(paper)} {unit} | {_fmt(model, 4)} {unit} | {within(model, paper)} | {method} |")
     lines += [
         "",
@@ -250,7 +267,7 @@ def write(out, rows, bw, small_ideal, small_enc, large, sse, amp, sens, rate, po
         f"*Paper:* {PAPER_CAPTIONS[12]}",
         "",
         "A sine of 1e-6 deg drives `position_command`; the gain is `Plant.antenna_position` over the",
-        "command, after a 5 s transient (the slow PI mode has a 0.85 s time constant). The amplitude",
+        f"command, after a 5 s transient (the slow PI mode has a {tau_slow:.2g} s time constant). The amplitude",
         "keeps the acceleration A (2 pi f)^2 below the 1.4 deg/s^2 limit up to 100 Hz, so neither the",
         "CPP nor the limiters act, and the encoder quantization is switched off (a 1e-6 deg sine is far",
         "below one 0.0025 deg count): this is the small-signal response that a linearization gives.",
@@ -261,11 +278,12 @@ def write(out, rows, bw, small_ideal, small_enc, large, sse, amp, sens, rate, po
         f"({100 * (bw['noff'][0] / bw['noff'][1] - 1):+.2f} %), largest difference {d_noff[0]:.2g} dB, "
         f"{d_noff[1]:.2g} deg.",
         "",
-        "Without feedforward the figure follows from Table 2 alone: the PI loop (k_p = k_i = 8) closed",
-        "over a fast rate loop is (8 s + 8)/(s^2 + 8 s + 8), whose -3 dB point is 1.43 Hz; the sampled",
-        "rate loop adds a little phase and lifts it to 1.50 Hz, 6 % below the paper's 1.6 Hz.",
-        "With an ideal feedforward of the command's backward difference the bandwidth would be near",
-        "the rate loop's (40 Hz here, see the sensitivity row `tau_ff = 0`); the paper's 16 Hz needs",
+        "Without feedforward the figure follows from Table 2 alone: the PI loop closed over an ideal",
+        f"rate loop is (k_p s + k_i)/(s^2 + k_p s + k_i), whose -3 dB point is {pi_bw:.3g} Hz; the sampled",
+        f"rate loop adds a little phase and lifts it to {bw['noff'][0]:.3g} Hz, "
+        f"{100 * (1 - bw['noff'][0] / 1.6):.0f} % below the paper's 1.6 Hz.",
+        "With an unfiltered feedforward of the command's backward difference the bandwidth is",
+        f"{no_filter_bw:.3g} Hz (sensitivity row `tau_ff = 0`), near the rate loop's; the paper's 16 Hz needs",
         "the feedforward rate to be low-pass filtered, and the filter's time constant `tau_ff` is",
         "calibrated to this figure (docs/MODEL.md).",
         "",
@@ -311,12 +329,13 @@ def write(out, rows, bw, small_ideal, small_enc, large, sse, amp, sens, rate, po
         "(1.25 mdeg) from the command, and only the one-count band is meaningful.",
         "",
         "**The paper's 0.7 s is not reached, and it is not forced.** The 20-mdeg step is shaped by the",
-        "command preprocessor: with Eq. (4) as printed, its gain is k_o = 1/s while the CPP error is",
-        "at least e_o = 0.01 deg, so the error halves from 20 to 10 mdeg in ln 2 / k_o = 0.69 s, and only",
-        "then does k_v = 5/s finish the approach (another 0.6 s to the 2 % band). The position loop",
-        "follows the CPP output closely (feedforward), so the CPP sets the settling time. The 0.69 s",
-        "coincides with the paper's 0.7 s; a CPP threshold e_o of 0.02 deg or more (the whole small",
-        "step in the fast regime) gives the row `e_o = 0.02 deg` of the sensitivity table. No value the",
+        f"command preprocessor: with Eq. (4) as printed, its gain is k_o = {pc['k_o']:g}/s while the CPP error is",
+        f"at least e_o = {pc['e_o'] / DEG:g} deg, so the error falls from 20 to {pc['e_o'] / DEG * 1e3:g} mdeg in "
+        f"ln(20 mdeg / e_o) / k_o = {phase1:.2f} s, and only",
+        f"then does k_v = {pc['k_v']:g}/s finish the approach (another {phase2:.2f} s to the 2 % band). The position",
+        "loop follows the CPP output closely (feedforward), so the CPP sets the settling time. The",
+        f"{phase1:.2f} s coincides with the paper's 0.7 s; a CPP threshold e_o of 0.02 deg or more (the whole",
+        "small step in the fast regime) gives the row `e_o = 0.02 deg` of the sensitivity table. No value the",
         "paper leaves open moves the settling time much (same table): it is fixed by Eq. (4). The CPP's",
         "block diagram (Fig. 8) is lost; docs/MODEL.md gives the structure chosen and why.",
         "",
