@@ -1,15 +1,43 @@
 """The system description: components, connections and parameter values.
 
 One description serves every master: ``testbed build`` writes it as the SSP 1.0
-package ``fmus/testbed.ssp`` (SystemStructure.ssd, one SSV parameter set per
-component, the four FMUs under ``resources/``), and the orchestrator runs from
-that package. The system has one input connector, ``position_command`` (rad),
-wired to ``PositionController.position_command``.
+package ``fmus/testbed.ssp``, and the orchestrator runs from that package. It holds
+
+* ``SystemStructure.ssd``: the four components, every connection, a connector
+  with its unit for each parameter, each output and each connected input, the
+  units with their SI base units, and the default experiment (start and stop
+  time, and the 5 ms fixed step as the Open Simulation Platform annotation that
+  libcosim reads);
+* ``resources/<Component>.ssv``: one SSV parameter set per component (bound to it
+  by a ParameterBinding), all named ``default`` so that a tool that selects sets
+  by name (Ecos' ``--parameterSet default``) applies the four together;
+* ``resources/<Component>.fmu``: the FMUs;
+* ``resources/OspSystemStructure.xml``: the same system as an OSP system
+  structure file, for libcosim's other loader.
+
+The system has one input, ``position_command`` (rad), which drives
+``PositionController.position_command``. It is declared in an annotation of the
+system (type ``SYSTEM_INPUTS_ANNOTATION``), not as a system connector with a
+connection: libcosim and Ecos refuse a connection whose start is the system
+itself. For the same reason of portability the SSD declares no connector for an
+FMU input that no connection feeds (``PositionController.position_command``,
+``Plant.disturbance_torque``): a tool drives or parameterizes those through the
+FMU's own variables (SSP allows a component to expose a subset of them), and
+fmpy's SSP reader would otherwise wire an unconnected input to the last
+connection it saw. See docs/INTEROP.md.
+
+    python -m orchestrator.system SRC.ssp DEST.ssp --set RateLoop.k_rate=0.3 \
+        [--start PositionController.position_command=0.02] [--name jacobi-stable]
+
+writes a copy of a package with other parameter values, and optionally start
+values of inputs (a constant command), for tools that take values only from the
+package, such as the ecos command line.
 """
 
-from dataclasses import dataclass, field
-import io
-import math
+from dataclasses import dataclass, field, replace
+import argparse
+import sys
+import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -22,12 +50,18 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "tb": "urn:antenna-testbed-fmi:ssp-annotations",
 }
+OSP_CONFIG_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
 SYSTEM = "testbed"
 SYSTEM_INPUT = ("position_command", "rad", "PositionController", "position_command")
+SYSTEM_INPUTS_ANNOTATION = "antenna-testbed-fmi.system-inputs"
+OSP_ANNOTATION = "com.opensimulationplatform"
+PARAMETER_SET = "default"
+OSP_CONFIG = "resources/OspSystemStructure.xml"
 
 CONNECTIONS = (
     # (start component, start connector, end component, end connector)
@@ -55,6 +89,8 @@ class System:
     start_time: float = 0.0
     stop_time: float = 10.0
     inputs: list = field(default_factory=lambda: [SYSTEM_INPUT])
+    parameter_set: str = PARAMETER_SET
+    start_values: dict = field(default_factory=dict)   # {component: {input: SI value}}, e.g. a step command
 
 
 def default_system():
@@ -70,59 +106,88 @@ def _q(prefix, tag):
     return f"{{{NS[prefix]}}}{tag}"
 
 
-def ssv_xml(component, values):
-    """An SSV parameter set with one component's parameter values."""
-    root = ET.Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": component})
+def ssv_xml(component, values, name=PARAMETER_SET, start_values=None, units=None):
+    """An SSV parameter set with one component's parameter values (names as in the FMU).
+
+    ``start_values`` ({input: SI value}) are written after the parameters: SSP sets
+    them as start values before initialization; ``units`` gives their units.
+    """
+    root = ET.Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": name})
     params = ET.SubElement(root, _q("ssv", "Parameters"))
     table = parameters.table(component)
-    for name, value in values.items():
-        p = ET.SubElement(params, _q("ssv", "Parameter"), {"name": name})
-        kind = table[name].kind
+    for pname, value in values.items():
+        p = ET.SubElement(params, _q("ssv", "Parameter"), {"name": pname})
+        kind = table[pname].kind
         if kind == "Boolean":
             ET.SubElement(p, _q("ssv", "Boolean"), {"value": "true" if value else "false"})
         elif kind == "Integer":
             ET.SubElement(p, _q("ssv", "Integer"), {"value": str(int(value))})
         else:
             attrib = {"value": repr(float(value))}
-            if table[name].unit:
-                attrib["unit"] = table[name].unit
+            if table[pname].unit:
+                attrib["unit"] = table[pname].unit
             ET.SubElement(p, _q("ssv", "Real"), attrib)
+    for vname, value in (start_values or {}).items():
+        p = ET.SubElement(params, _q("ssv", "Parameter"), {"name": vname})
+        attrib = {"value": repr(float(value))}
+        if (units or {}).get(vname):
+            attrib["unit"] = units[vname]
+        ET.SubElement(p, _q("ssv", "Real"), attrib)
     return root
+
+
+def _connected_inputs(system):
+    return {(b, bc) for _, _, b, bc in system.connections}
 
 
 def ssd_xml(system, model_descriptions):
     """SystemStructure.ssd for ``system``; ``model_descriptions`` maps component -> fmpy ModelDescription."""
     root = ET.Element(_q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": SYSTEM})
-    sysel = ET.SubElement(root, _q("ssd", "System"), {"name": SYSTEM})
+    sysel = ET.SubElement(root, _q("ssd", "System"), {
+        "name": SYSTEM,
+        "description": "Azimuth servo of the JPL array-antenna test bed (IPN PR 42-157): plant, rate loop, "
+                       "position controller and backlash controller, sampled at 5 ms"})
     units = set()
-    conns = ET.SubElement(sysel, _q("ssd", "Connectors"))
-    for name, unit, _, _ in system.inputs:
-        c = ET.SubElement(conns, _q("ssd", "Connector"), {"name": name, "kind": "input"})
-        ET.SubElement(c, _q("ssc", "Real"), {"unit": unit})
-        units.add(unit)
+    fed = _connected_inputs(system)
     elements = ET.SubElement(sysel, _q("ssd", "Elements"))
     for comp, source in system.components.items():
         md = model_descriptions[comp]
         el = ET.SubElement(elements, _q("ssd", "Component"),
                            {"name": comp, "type": "application/x-fmu-sharedlibrary", "source": source})
+        if md.description:
+            el.set("description", md.description)
         cs = ET.SubElement(el, _q("ssd", "Connectors"))
         for v in md.modelVariables:
-            if v.causality in ("input", "output", "parameter"):
-                c = ET.SubElement(cs, _q("ssd", "Connector"), {"name": v.name, "kind": v.causality})
-                tag = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean"}[v.type]
-                attrib = {"unit": v.unit} if v.type == "Real" and v.unit else {}
-                ET.SubElement(c, _q("ssc", tag), attrib)
-                if attrib:
-                    units.add(v.unit)
-        pb = ET.SubElement(el, _q("ssd", "ParameterBindings"))
-        ET.SubElement(pb, _q("ssd", "ParameterBinding"), {"source": f"resources/{comp}.ssv"})
+            if v.causality not in ("input", "output", "parameter"):
+                continue
+            if v.causality == "input" and (comp, v.name) not in fed:
+                continue  # driven through the FMU itself (module docstring)
+            attrib = {"name": v.name, "kind": v.causality}
+            if v.description:
+                attrib["description"] = v.description
+            c = ET.SubElement(cs, _q("ssd", "Connector"), attrib)
+            tag = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean"}[v.type]
+            tattr = {"unit": v.unit} if v.type == "Real" and v.unit else {}
+            ET.SubElement(c, _q("ssc", tag), tattr)
+            if tattr:
+                units.add(v.unit)
+        if system.parameters.get(comp) or system.start_values.get(comp):
+            pb = ET.SubElement(el, _q("ssd", "ParameterBindings"))
+            ET.SubElement(pb, _q("ssd", "ParameterBinding"),
+                          {"type": "application/x-ssp-parameter-set", "source": f"resources/{comp}.ssv"})
     cel = ET.SubElement(sysel, _q("ssd", "Connections"))
-    for name, _, end, end_conn in system.inputs:
-        ET.SubElement(cel, _q("ssd", "Connection"),
-                      {"startConnector": name, "endElement": end, "endConnector": end_conn})
     for a, ac, b, bc in system.connections:
         ET.SubElement(cel, _q("ssd", "Connection"),
                       {"startElement": a, "startConnector": ac, "endElement": b, "endConnector": bc})
+    # the system's inputs: which FMU input each drives (an annotation; see the module docstring)
+    ann = ET.SubElement(sysel, _q("ssd", "Annotations"))
+    a = ET.SubElement(ann, _q("ssc", "Annotation"), {"type": SYSTEM_INPUTS_ANNOTATION})
+    ins = ET.SubElement(a, _q("tb", "SystemInputs"))
+    for name, unit, end, end_conn in system.inputs:
+        ET.SubElement(ins, _q("tb", "Input"),
+                      {"name": name, "unit": unit, "element": end, "connector": end_conn})
+        if unit:
+            units.add(unit)
     # units on connectors are declared once, with their SI base units
     uel = ET.SubElement(root, _q("ssd", "Units"))
     unit_defs = {}
@@ -141,13 +206,49 @@ def ssd_xml(system, model_descriptions):
             if u.baseUnit.factor != 1.0:
                 base["factor"] = repr(u.baseUnit.factor)
         ET.SubElement(ue, _q("ssc", "BaseUnit"), base)
-    ET.SubElement(root, _q("ssd", "DefaultExperiment"),
-                  {"startTime": repr(system.start_time), "stopTime": repr(system.stop_time)})
-    ann = ET.SubElement(root, _q("ssd", "Annotations"))
-    a = ET.SubElement(ann, _q("ssc", "Annotation"), {"type": "com.opensimulationplatform"})
-    info = ET.SubElement(a, _q("osp", "SimulationInformation"))
-    ET.SubElement(info, _q("osp", "FixedStepMaster"),
-                  {"description": "FixedStepAlgorithm", "stepSize": repr(system.step_size)})
+    de = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
+                       {"startTime": repr(system.start_time), "stopTime": repr(system.stop_time)})
+    dann = ET.SubElement(de, _q("ssd", "Annotations"))
+    oa = ET.SubElement(dann, _q("ssc", "Annotation"), {"type": OSP_ANNOTATION})
+    alg = ET.SubElement(oa, _q("osp", "Algorithm"))
+    ET.SubElement(alg, _q("osp", "FixedStepAlgorithm"), {"baseStepSize": repr(system.step_size)})
+    return root
+
+
+def osp_config_xml(system, model_descriptions):
+    """The system as an OSP system structure file (OspSystemStructure.xml, version 0.1).
+
+    FMU sources are relative to the file, which lies beside the FMUs in ``resources/``.
+    """
+    q = lambda tag: f"{{{OSP_CONFIG_NS}}}{tag}"
+    ET.register_namespace("", OSP_CONFIG_NS)
+    try:
+        root = ET.Element(q("OspSystemStructure"), {"version": "0.1"})
+        ET.SubElement(root, q("StartTime")).text = repr(system.start_time)
+        ET.SubElement(root, q("EndTime")).text = repr(system.stop_time)
+        ET.SubElement(root, q("BaseStepSize")).text = repr(system.step_size)
+        ET.SubElement(root, q("Algorithm")).text = "fixedStep"
+        sims = ET.SubElement(root, q("Simulators"))
+        for comp, source in system.components.items():
+            s = ET.SubElement(sims, q("Simulator"), {"name": comp, "source": Path(source).name,
+                                                      "stepSize": repr(system.step_size)})
+            values = system.parameters.get(comp) or {}
+            if values:
+                ivs = ET.SubElement(s, q("InitialValues"))
+                types = {v.name: v.type for v in model_descriptions[comp].modelVariables}
+                for pname, value in values.items():
+                    iv = ET.SubElement(ivs, q("InitialValue"), {"variable": pname})
+                    kind = types.get(pname, "Real")
+                    text = ("true" if value else "false") if kind == "Boolean" else (
+                        str(int(value)) if kind == "Integer" else repr(float(value)))
+                    ET.SubElement(iv, q(kind), {"value": text})
+        conns = ET.SubElement(root, q("Connections"))
+        for a, ac, b, bc in system.connections:
+            vc = ET.SubElement(conns, q("VariableConnection"))
+            ET.SubElement(vc, q("Variable"), {"simulator": a, "name": ac, "causality": "output"})
+            ET.SubElement(vc, q("Variable"), {"simulator": b, "name": bc, "causality": "input"})
+    finally:
+        ET.register_namespace("osp", NS["osp"])
     return root
 
 
@@ -163,13 +264,54 @@ def write_ssp(system, fmu_files, path):
     path = Path(path)
     mds = {c: read_model_description(str(fmu_files[c])) for c in system.components}
     tmp = path.with_name(path.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", _xml_bytes(ssd_xml(system, mds)))
-        for comp, source in system.components.items():
-            z.write(fmu_files[comp], source)
-            z.writestr(f"resources/{comp}.ssv", _xml_bytes(ssv_xml(comp, system.parameters[comp])))
-    tmp.replace(path)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", _xml_bytes(ssd_xml(system, mds)))
+            for comp, source in system.components.items():
+                z.write(fmu_files[comp], source)
+                starts = system.start_values.get(comp) or {}
+                if system.parameters.get(comp) or starts:
+                    units = {v.name: v.unit for v in mds[comp].modelVariables}
+                    unknown = sorted(n for n in starts if n not in units or
+                                     [v.causality for v in mds[comp].modelVariables if v.name == n] != ["input"])
+                    if unknown:
+                        raise SystemFileError(f"{comp} has no input {', '.join(unknown)}")
+                    z.writestr(f"resources/{comp}.ssv", _xml_bytes(ssv_xml(
+                        comp, system.parameters.get(comp) or {}, system.parameter_set, starts, units)))
+            z.writestr(OSP_CONFIG, _xml_bytes(osp_config_xml(system, mds)))
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
+
+
+def derive_ssp(src, dest, overrides=None, name=None, start_values=None):
+    """Copy the package ``src`` to ``dest`` with parameter ``overrides`` ({component: {name: SI value}}).
+
+    ``start_values`` ({component: {input: SI value}}) adds start values of inputs to the
+    parameter sets (a constant command for a tool without an input signal); ``name``
+    renames the parameter sets (default: keep the source's name).
+    """
+    system = read_ssp(src)
+    overrides = overrides or {}
+    unknown = (set(overrides) | set(start_values or {})) - set(system.components)
+    if unknown:
+        raise SystemFileError(f"unknown component(s) {', '.join(sorted(unknown))}; "
+                              f"allowed: {', '.join(system.components)}")
+    params = {c: dict(v) for c, v in system.parameters.items()}
+    for comp, values in overrides.items():
+        params.setdefault(comp, {}).update(values)
+    starts = {c: dict(v) for c, v in system.start_values.items()}
+    for comp, values in (start_values or {}).items():
+        starts.setdefault(comp, {}).update(values)
+    system = replace(system, parameters=params, parameter_set=name or system.parameter_set, start_values=starts)
+    with tempfile.TemporaryDirectory(prefix="testbed_ssp_") as tmp:
+        with zipfile.ZipFile(src) as z:
+            fmus = {}
+            for comp, source in system.components.items():
+                fmus[comp] = Path(z.extract(source, tmp))
+        return write_ssp(system, fmus, dest)
 
 
 # ---------------------------------------------------------------- reading
@@ -193,35 +335,104 @@ def read_ssp(path):
         with zipfile.ZipFile(path) as z:
             ssd = ET.fromstring(z.read("SystemStructure.ssd"))
             sysel = ssd.find("ssd:System", NS)
-            components, params = {}, {}
+            components, params, starts = {}, {}, {}
+            set_name = PARAMETER_SET
             for el in sysel.findall("ssd:Elements/ssd:Component", NS):
                 name, source = el.get("name"), el.get("source")
                 if source not in z.namelist():
                     raise SystemFileError(f"{path}: component {name} refers to {source}, which is not in the package")
                 components[name] = source
                 params[name] = {}
+                table = parameters.table(name) if name in parameters.COMPONENTS else {}
                 for b in el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
                     src = b.get("source")
                     ps = ET.fromstring(z.read(src)) if src else b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
+                    set_name = ps.get("name") or set_name
                     for p in ps.findall("ssv:Parameters/ssv:Parameter", NS):
-                        params[name][p.get("name")] = _value(p)
+                        # names of the parameter table are parameters; others are start values of inputs
+                        where = params[name] if (not table or p.get("name") in table) else starts.setdefault(name, {})
+                        where[p.get("name")] = _value(p)
             conns, inputs = [], []
             sys_conn = {c.get("name"): c for c in sysel.findall("ssd:Connectors/ssd:Connector", NS)}
             for c in sysel.findall("ssd:Connections/ssd:Connection", NS):
                 a = c.get("startElement")
-                if a is None:
-                    conn = sys_conn[c.get("startConnector")]
-                    real = conn.find("ssc:Real", NS)
+                if a is None:  # a system connector (packages written before the annotation)
+                    real = sys_conn[c.get("startConnector")].find("ssc:Real", NS)
                     inputs.append((c.get("startConnector"), real.get("unit") if real is not None else "",
                                    c.get("endElement"), c.get("endConnector")))
                 else:
                     conns.append((a, c.get("startConnector"), c.get("endElement"), c.get("endConnector")))
+            for ann in sysel.findall("ssd:Annotations/ssc:Annotation", NS):
+                if ann.get("type") == SYSTEM_INPUTS_ANNOTATION:
+                    for i in ann.iter(_q("tb", "Input")):
+                        inputs.append((i.get("name"), i.get("unit", ""), i.get("element"), i.get("connector")))
             step = SAMPLE_TIME
-            for m in ssd.iter(_q("osp", "FixedStepMaster")):
+            for m in ssd.iter(_q("osp", "FixedStepMaster")):  # older packages
                 step = float(m.get("stepSize"))
             de = ssd.find("ssd:DefaultExperiment", NS)
+            if de is not None:
+                for m in de.iter(_q("osp", "FixedStepAlgorithm")):
+                    step = float(m.get("baseStepSize"))
             start = float(de.get("startTime", 0.0)) if de is not None else 0.0
             stop = float(de.get("stopTime", 10.0)) if de is not None else 10.0
-    except (zipfile.BadZipFile, KeyError, ET.ParseError, AttributeError) as err:
+    except (zipfile.BadZipFile, KeyError, ET.ParseError, AttributeError, TypeError) as err:
         raise SystemFileError(f"{path} is not a valid SSP package ({err}); rebuild it with 'testbed build'") from None
-    return System(components, conns, params, step, start, stop, inputs)
+    return System(components, conns, params, step, start, stop, inputs, set_name, starts)
+
+
+# ---------------------------------------------------------------- command line
+def _parse_starts(src, items):
+    """``["PositionController.position_command=0.02", ...]`` (display units, deg) -> {component: {input: SI}}."""
+    from fmpy import read_model_description
+
+    system = read_ssp(src)
+    out = {}
+    for item in items or []:
+        key, sep, raw = item.partition("=")
+        comp, dot, name = key.partition(".")
+        if not sep or not dot:
+            raise SystemFileError(f"--start {item!r}: expected COMPONENT.INPUT=VALUE, "
+                                  f"e.g. PositionController.position_command=0.02")
+        if comp not in system.components:
+            raise SystemFileError(f"--start {item!r}: unknown component {comp!r}; "
+                                  f"allowed: {', '.join(system.components)}")
+        with zipfile.ZipFile(src) as z, tempfile.TemporaryDirectory() as tmp:
+            md = read_model_description(z.extract(system.components[comp], tmp))
+        inputs = {v.name: v for v in md.modelVariables if v.causality == "input"}
+        if name not in inputs:
+            raise SystemFileError(f"--start {item!r}: {comp} has no input {name!r}; allowed: {', '.join(inputs)}")
+        try:
+            value = float(raw)
+        except ValueError:
+            raise SystemFileError(f"--start {item!r}: {raw!r} is not a number") from None
+        v = inputs[name]
+        out.setdefault(comp, {})[name] = parameters.from_display(value, v.unit or "", v.displayUnit or "")
+    return out
+
+
+def main(argv=None):
+    from components.parameters import ParameterError
+    from orchestrator.cli import CliError, parse_sets
+
+    ap = argparse.ArgumentParser(prog="python -m orchestrator.system",
+                                 description="Copy an SSP package of the system with other parameter values.")
+    ap.add_argument("src", help="source package, e.g. fmus/testbed.ssp")
+    ap.add_argument("dest", help="package to write")
+    ap.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE",
+                    help="parameter value in the unit 'testbed list' shows (repeatable)")
+    ap.add_argument("--start", action="append", metavar="COMPONENT.INPUT=VALUE",
+                    help="start value of an FMU input, in its display unit (deg for angles), e.g. "
+                         "PositionController.position_command=0.02 for a 0.02 deg step (repeatable)")
+    ap.add_argument("--name", help="name of the parameter sets in the copy (default: as in the source)")
+    args = ap.parse_args(argv)
+    try:
+        out = derive_ssp(args.src, args.dest, parse_sets(args.set), args.name, _parse_starts(args.src, args.start))
+    except (CliError, ParameterError, SystemFileError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

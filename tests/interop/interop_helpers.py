@@ -1,0 +1,234 @@
+"""Helpers for running the system in masters this project did not write.
+
+* ``orchestrator_run``: the orchestrator's own Jacobi (or Gauss-Seidel) master on a
+  step scenario, optionally started from consistent initial inputs (what libcosim
+  and Ecos do: they propagate the initial values through the feedthrough chain
+  before the first step; see docs/INTEROP.md);
+* ``libcosim_run``: libcosim (PyPI libcosimpy) from the SSP package or from the OSP
+  system structure file, recorded with a time-series observer;
+* ``ecos_cli``: the ecos command-line simulator of PyPI's ecospy, a C++ host with
+  no Python of its own, given only what docs/INTEROP.md says such a host needs.
+
+Each helper fails with a message naming what is missing; none skips.
+"""
+
+import ctypes
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from components.parameters import JACOBI_STABLE, SAMPLE_TIME
+from components.units import DEG
+from orchestrator import scenarios
+from orchestrator.master import Master
+from orchestrator.system import CONNECTIONS
+
+H = SAMPLE_TIME
+POSITIONS = ("encoder_position", "antenna_position")
+TOL_DEG = 1e-9
+
+
+def jacobi_stable():
+    """components.parameters.JACOBI_STABLE as {component: {name: value}}."""
+    out = {}
+    for key, value in JACOBI_STABLE.items():
+        comp, name = key.split(".")
+        out.setdefault(comp, {})[name] = value
+    return out
+
+
+def step_input(name):
+    """(stop time, samples, the constant command) of a step scenario."""
+    s = scenarios.get(name)
+    t, u = s.samples()
+    assert np.all(u == u[0]), "a step scenario holds one command value from t = 0"
+    return s.stop_time, u, float(u[0])
+
+
+def consistent_initial_inputs(ssp, name, params):
+    """The connected inputs as a master that propagates the initial values sets them.
+
+    They are the values the dependency-ordered (Gauss-Seidel) master exchanges at t = 0.
+    """
+    _, u, _ = step_input(name)
+    with Master(ssp, params) as m:
+        r0 = m.run(H, {"position_command": u[:2]})
+    return {(b, bc): float(r0[f"{a}.{ac}"][0]) for a, ac, b, bc in CONNECTIONS}
+
+
+def orchestrator_run(ssp, name, params, algorithm="jacobi", consistent_start=False):
+    """The orchestrator's run of a step scenario: {"time", "Plant.encoder_position", ...} (SI)."""
+    stop, u, _ = step_input(name)
+    start = consistent_initial_inputs(ssp, name, params) if consistent_start else {}
+    with Master(ssp, params, algorithm=algorithm) as m:
+        for (comp, var), value in start.items():
+            unit = m.units[comp]
+            unit.fmu.setReal([unit.var(var, ("input",)).valueReference], [value])
+        res = m.run(stop, {"position_command": u})
+    out = {"time": res.time}
+    for col in res.columns:
+        out[col] = res[col]
+    return out
+
+
+def max_diff_deg(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert a.shape == b.shape, f"{a.shape} samples against {b.shape}"
+    return float(np.max(np.abs(a - b)) / DEG)
+
+
+# ------------------------------------------------------------------ libcosim
+def _libcosim():
+    try:
+        from libcosimpy.CosimExecution import CosimExecution  # noqa: F401
+    except ImportError as err:  # a missing test dependency fails, it does not skip
+        pytest.fail(f"libcosimpy is not installed ({err}); pip install -e '.[test]'")
+
+
+def _names(items):
+    return {(x.name.decode() if isinstance(x.name, bytes) else x.name): x for x in items}
+
+
+def _real_samples(observer, slave, ref, count):
+    """All ``count`` samples from step 0 (libcosimpy 0.0.6 drops step 0 when trimming)."""
+    from libcosimpy._internal import libcosimc, wrap_function
+    from libcosimpy.CosimObserver import CosimObserver
+
+    values = (ctypes.c_double * count)()
+    steps = (ctypes.c_int64 * count)()
+    times = (ctypes.c_int64 * count)()
+    get = wrap_function(lib=libcosimc(), funcname="cosim_observer_slave_get_real_samples",
+                        argtypes=[ctypes.POINTER(CosimObserver), ctypes.c_int, ctypes.c_uint32, ctypes.c_int64,
+                                  ctypes.c_size_t, ctypes.c_double * count, ctypes.c_int64 * count,
+                                  ctypes.c_int64 * count],
+                        restype=ctypes.c_int64)
+    n = get(observer.ptr(), slave, ref, 0, count, values, steps, times)
+    assert n == count, f"libcosim's observer returned {n} of {count} samples"
+    assert list(steps) == list(range(count))
+    return np.array(times[:]) * 1e-9, np.array(values[:])
+
+
+def libcosim_run(source, stop, initial=None, observe=(), osp_config=False):
+    """Run libcosim from ``source`` (an .ssp, or with ``osp_config`` an OspSystemStructure.xml).
+
+    ``initial`` maps (component, variable) to an initial value (libcosim's API; it is
+    applied in initialization mode, as the SSP parameter sets are). Returns
+    {"time", "Component.variable": samples at 0, h, ..., stop} recorded with a
+    time-series observer, and the execution's slave names.
+    """
+    _libcosim()
+    from libcosimpy._internal import get_last_error_message
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    try:
+        ex = (CosimExecution.from_osp_config_file(str(source)) if osp_config
+              else CosimExecution.from_ssp_file(str(source)))
+    except AssertionError:
+        pytest.fail(f"libcosim cannot load {source}: {get_last_error_message()}")
+    slaves = {name: s.index for name, s in _names(ex.slave_infos()).items()}
+    refs = {name: {v: x.reference for v, x in _names(ex.slave_variables(i)).items()} for name, i in slaves.items()}
+    for (comp, var), value in (initial or {}).items():
+        assert ex.real_initial_value(slaves[comp], refs[comp][var], float(value)), (comp, var)
+    obs = CosimObserver.create_time_series(buffer_size=int(round(stop / H)) + 10)
+    ex.add_observer(obs)
+    for comp, var in observe:
+        obs.start_time_series(slaves[comp], refs[comp][var], CosimVariableType.REAL)
+    n = int(round(stop / H))
+    assert ex.simulate_until(int(round(stop * 1e9))), f"libcosim stopped: {get_last_error_message()}"
+    out = {}
+    for comp, var in observe:
+        t, v = _real_samples(obs, slaves[comp], refs[comp][var], n + 1)
+        out["time"] = t
+        out[f"{comp}.{var}"] = v
+    return out, sorted(slaves)
+
+
+# ------------------------------------------------------------------ ecos
+def libpython_path():
+    """The shared libpython of the Python that runs the tests (what an FMU host preloads)."""
+    name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY")
+    for folder in (sysconfig.get_config_var("LIBDIR"), "/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/lib"):
+        if folder and name and (Path(folder) / name).is_file():
+            return Path(folder) / name
+    pytest.fail(f"no shared libpython ({name}) for this Python: a host without Python of its own needs one "
+                f"(a Python built with --enable-shared, or Debian's libpython3.x package); see docs/INTEROP.md")
+
+
+def _ecospy_folder():
+    import importlib.util
+
+    spec = importlib.util.find_spec("ecospy")
+    if spec is None or not spec.origin:
+        pytest.fail("ecospy is not installed; pip install -e '.[test]' (ecospy and tbb)")
+    return Path(spec.origin).parent
+
+
+def ecos_binary(tmp_path):
+    """The ecos command-line simulator from PyPI's ecospy, made executable in ``tmp_path``."""
+    src = _ecospy_folder() / "binaries" / "ecos"
+    assert src.is_file(), f"{src} missing from ecospy"
+    exe = tmp_path / "ecos"
+    shutil.copy(src, exe)
+    exe.chmod(0o755)  # the wheel installs it without the executable bit
+    return exe
+
+
+def import_ecospy():
+    """ecospy in this process: its libecosc.so needs libtbb.so.12, which PyPI's tbb puts in <venv>/lib."""
+    ctypes.CDLL(str(tbb_dir() / "libtbb.so.12"), mode=ctypes.RTLD_GLOBAL)
+    import ecospy
+
+    return ecospy
+
+
+def tbb_dir():
+    """The folder of libtbb.so.12 (PyPI package tbb), which the ecos binaries link against."""
+    for folder in (Path(sys.prefix) / "lib", Path(sys.base_prefix) / "lib", Path("/usr/lib/x86_64-linux-gnu")):
+        if (folder / "libtbb.so.12").is_file():
+            return folder
+    pytest.fail("libtbb.so.12 not found; pip install tbb (a test dependency)")
+
+
+def ecos_env():
+    """The whole environment of the ecos process: no Python variables, no venv, only these two."""
+    return {"LD_PRELOAD": str(libpython_path()), "LD_LIBRARY_PATH": str(tbb_dir())}
+
+
+def ecos_cli(exe, ssp, stop, cwd, variables, parameter_set=None, parallel=True, env=None, timeout=120):
+    """Run ``ecos simulate`` on ``ssp``; returns (returncode, header, rows of strings, stderr+stdout)."""
+    cfg = Path(cwd) / "csv.xml"
+    by_comp = {}
+    for comp, var in variables:
+        by_comp.setdefault(comp, []).append(var)
+    body = "".join(f'    <ecos:component name="{c}">\n' + "".join(f'      <ecos:variable name="{v}"/>\n' for v in vs)
+                   + "    </ecos:component>\n" for c, vs in by_comp.items())
+    cfg.write_text('<?xml version="1.0" encoding="UTF-8"?>\n'
+                   '<ecos:CsvConfig xmlns:ecos="http://github.com/Ecos-platform/libecos/resources/schema/CsvConfig">\n'
+                   f"  <ecos:components>\n{body}  </ecos:components>\n</ecos:CsvConfig>\n")
+    # ecos steps while time + step <= stop with the time summed step by step: half a step of
+    # margin, or a 20 s run ends one step short (19.995000000000x + 0.005 > 20)
+    cmd = [str(exe), "simulate", "--path", str(ssp), "--stepSize", repr(H), "--stopTime", repr(stop + H / 2),
+           "--csvConfig", str(cfg), "-l", "warn"]
+    if parameter_set:
+        cmd += ["--parameterSet", parameter_set]
+    if not parallel:
+        cmd.append("--noParallel")
+    proc = subprocess.run(cmd, cwd=cwd, env=ecos_env() if env is None else env, capture_output=True, text=True,
+                          timeout=timeout)
+    csv = Path(cwd) / f"{Path(ssp).stem}.csv"
+    if proc.returncode != 0 or not csv.is_file():
+        return proc.returncode, None, None, proc.stdout + proc.stderr
+    lines = csv.read_text().splitlines()
+    header = [h.strip() for h in lines[0].split(",")]
+    rows = [[c.strip() for c in line.split(",")] for line in lines[1:] if line.strip()]
+    return proc.returncode, header, rows, proc.stdout + proc.stderr

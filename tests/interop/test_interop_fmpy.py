@@ -1,0 +1,199 @@
+"""The FMUs in fmpy as a user meets them: ``fmpy validate``, each FMU alone in
+``fmpy.simulate_fmu`` with an input signal, and the package in fmpy's own SSP simulator.
+
+fmpy's co-simulation loop applies the inputs of t_k, steps, and samples the outputs
+at t_k+1 before it applies the next inputs: a direct-feedthrough output recorded at
+t_k+1 is the FMU's value for the state of t_k+1 and the input of t_k. The tests
+below assert exactly that against the plain-Python cores.
+"""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+
+from components import backlash, plant, position, rate_loop
+from components.parameters import COMPONENTS
+from components.units import DEG
+from interop_helpers import H, jacobi_stable, max_diff_deg, orchestrator_run, step_input
+
+N = 200  # 1 s
+
+
+def signal(**columns):
+    """A structured input array sampled at every communication point 0, h, ..., N h."""
+    t = np.arange(N + 1) * H
+    dtype = [("time", float)] + [(k, float) for k in columns]
+    rows = [tuple([t[i]] + [float(f(t[i])) for f in columns.values()]) for i in range(N + 1)]
+    return np.array(rows, dtype=dtype), t
+
+
+def simulate(fmus_dir, name, inputs, outputs):
+    return simulate_fmu(str(fmus_dir / f"{name}.fmu"), stop_time=N * H, output_interval=H, input=inputs,
+                        output=list(outputs))
+
+
+@pytest.mark.parametrize("name", COMPONENTS)
+def test_fmpy_validate_on_the_command_line_reports_nothing(fmus_dir, name):
+    proc = subprocess.run([sys.executable, "-m", "fmpy.cli", "validate", str(fmus_dir / f"{name}.fmu")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "No problems found.", proc.stdout + proc.stderr
+
+
+def test_plant_alone_in_simulate_fmu_equals_its_core(fmus_dir):
+    inputs, t = signal(torque_command_1=lambda s: -0.02 + 0.08 * math.sin(2 * math.pi * 2 * s),
+                       torque_command_2=lambda s: 0.03 + 0.05 * math.sin(2 * math.pi * 3 * s),
+                       disturbance_torque=lambda s: 0.5 if s >= 0.3 else 0.0)
+    names = ["antenna_position", "encoder_position", "motor_rate", "motor_current_1", "mesh_torque_2"]
+    res = simulate(fmus_dir, "Plant", inputs, names)
+    assert np.allclose(res["time"], t, rtol=0, atol=1e-12)
+    core = plant.Plant()
+    want = {n: [core.outputs()[n]] for n in names}
+    for k in range(N):
+        core.step(inputs["torque_command_1"][k], inputs["torque_command_2"][k], inputs["disturbance_torque"][k])
+        for n in names:
+            want[n].append(core.outputs()[n])
+    for n in names:
+        assert np.array_equal(res[n], np.array(want[n])), n      # no feedthrough: exact at every point
+    assert max_diff_deg(res["antenna_position"], 0 * t) > 1e-3   # it moved
+
+
+def test_rate_loop_alone_records_the_input_of_the_previous_point(fmus_dir):
+    inputs, t = signal(rate_command=lambda s: 0.02 * math.sin(2 * math.pi * 5 * s), rate_feedback=lambda s: 0.001)
+    res = simulate(fmus_dir, "RateLoop", inputs, ["torque_command"])
+    core = rate_loop.RateLoop()
+    wc, wf = inputs["rate_command"], inputs["rate_feedback"]
+    want = [core.output(wc[0], wf[0])] + [core.output(wc[k - 1], wf[k - 1]) for k in range(1, N + 1)]
+    assert np.array_equal(res["torque_command"], np.array(want))
+    # what the FMU gives once the input of t_k is set is the value of t_k: one sample apart
+    now = np.array([core.output(wc[k], wf[k]) for k in range(N + 1)])
+    assert not np.array_equal(res["torque_command"][1:], now[1:])
+
+
+def test_position_controller_alone_equals_its_core(fmus_dir):
+    inputs, t = signal(position_command=lambda s: (0.05 * DEG) * min(s / 0.2, 1.0),
+                       encoder_position=lambda s: (0.0025 * DEG) * math.floor(s / 0.1))
+    names = ["rate_command", "servo_error", "preprocessed_command"]
+    res = simulate(fmus_dir, "PositionController", inputs, names)
+    core = position.PositionController()
+    r, y = inputs["position_command"], inputs["encoder_position"]
+    core.reset(y[0])
+    want = {n: [] for n in names}
+    for k in range(N + 1):
+        j = max(k - 1, 0)   # inputs of the previous point, state of this one (module docstring)
+        if k:
+            core.advance(r[j], y[j])
+        u, e, _, rf = core.signals(r[j], y[j])
+        for n, v in zip(names, (u, e, rf)):
+            want[n].append(v)
+    for n in names:
+        assert np.array_equal(res[n], np.array(want[n])), n
+    assert np.max(np.abs(res["rate_command"])) > 0
+
+
+def test_backlash_alone_equals_its_core(fmus_dir):
+    inputs, t = signal(torque_command=lambda s: 1.0 + 0.2 * math.sin(2 * math.pi * 1.5 * s))  # loads past theta_2
+    names = ["torque_command_1", "torque_command_2", "countertorque"]
+    res = simulate_fmu(str(fmus_dir / "Backlash.fmu"), stop_time=N * H, output_interval=H, input=inputs,
+                       output=names, start_values={"mode": 2})
+    core = backlash.Backlash(mode=2)
+    tc = inputs["torque_command"]
+    want = {n: [] for n in names}
+    for k in range(N + 1):
+        j = max(k - 1, 0)
+        if k:
+            core.advance(tc[j])
+        t1, t2 = core.output(tc[j])
+        for n, v in zip(names, (t1, t2, core.countertorque())):
+            want[n].append(v)
+    for n in names:
+        assert np.array_equal(res[n], np.array(want[n])), n
+    assert np.ptp(res["countertorque"]) > 0  # mode 2: the countertorque follows the load
+
+
+@pytest.mark.xfail(strict=True, reason="fmpy.simulate_fmu with no arguments runs the 10 s default experiment "
+                   "with a 10 ms output interval (it doubles the 5 ms step while there are more than 1000 "
+                   "points); the FMU refuses that step with fmi2Discard and fmpy ends the run at t = 0 without "
+                   "an error. A default experiment of at most 5 s would make the first try work (docs/INTEROP.md)")
+@pytest.mark.parametrize("name", COMPONENTS)
+def test_simulate_fmu_with_no_arguments_runs_the_default_experiment(fmus_dir, name):
+    md = read_model_description(str(fmus_dir / f"{name}.fmu"))
+    res = simulate_fmu(str(fmus_dir / f"{name}.fmu"))
+    assert res["time"][-1] == pytest.approx(md.defaultExperiment.stopTime)
+
+
+def test_the_refused_step_is_a_discard_with_the_reason_in_the_log(fmus_dir):
+    """What fmpy gets today for a 10 ms output interval: the run ends at t = 0, and with logging on
+    the FMU's error-level message gives the reason."""
+    messages = []
+    res = simulate_fmu(str(fmus_dir / "RateLoop.fmu"), stop_time=1.0, output_interval=0.01, debug_logging=True,
+                       logger=lambda env, inst, status, cat, msg: messages.append((status, msg)))
+    assert res["time"][-1] == 0.0
+    assert any(status == 3 and b"communication step 0.01 s refused" in msg for status, msg in messages)
+
+
+# ------------------------------------------------------------------ fmpy.ssp
+def fmpy_ssp_run(ssp, name, params):
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    stop, _, command = step_input(name)
+    values = [(f"{c}.{n}", v) for c, vs in params.items() for n, v in vs.items()]
+    values.append(("PositionController.position_command", command))
+    ps = ParameterSet(name="run", parameters=[Parameter(name=n, type="Real", value=repr(float(v))) for n, v in values])
+    return simulate_ssp(str(ssp), stop_time=stop, step_size=H, parameter_set=ps)
+
+
+def test_fmpy_ssp_runs_the_package_close_to_the_jacobi_master(ssp):
+    """fmpy.ssp (0.3.x) runs the package: all four FMUs, the six connections, the loop settles.
+    Its rows are labelled with the start of each step but hold the values at its end, so row k is
+    compared with the orchestrator's point k+1; it agrees to 1e-4 deg, not 1e-9 (next test)."""
+    res = fmpy_ssp_run(ssp, "small-step", jacobi_stable())
+    ours = orchestrator_run(ssp, "small-step", jacobi_stable())
+    n = len(ours["time"]) - 1
+    assert len(res) >= n
+    assert max_diff_deg(res["Plant.antenna_position"][:n], ours["Plant.antenna_position"][1:]) < 2e-4
+    # the encoder, quantized to 0.0025 deg, then differs by at most one count
+    counts = np.abs(res["Plant.encoder_position"][:n] - ours["Plant.encoder_position"][1:]) / (0.0025 * DEG)
+    assert np.all(np.isclose(counts, 0, atol=1e-6) | np.isclose(counts, 1, atol=1e-6))
+    _, _, command = step_input("small-step")
+    assert abs(res["Plant.antenna_position"][n - 1] - command) < 0.1 * command
+
+
+@pytest.mark.xfail(strict=True, reason="fmpy.ssp starts every connector at 0.0 instead of reading the outputs "
+                   "after initialization, so in the first step the plant gets no countertorque and the rate loop "
+                   "no rate command; the runs then differ by up to 1e-4 deg (docs/INTEROP.md)")
+def test_fmpy_ssp_equals_the_jacobi_master(ssp):
+    res = fmpy_ssp_run(ssp, "small-step", jacobi_stable())
+    ours = orchestrator_run(ssp, "small-step", jacobi_stable())
+    n = len(ours["time"]) - 1
+    assert max_diff_deg(res["Plant.antenna_position"][:n], ours["Plant.antenna_position"][1:]) <= 1e-9
+
+
+def test_a_refused_step_is_discard_with_the_last_successful_time(fmus_dir):
+    """What pythonfmu 0.7 reports to any master after a refused step (docs/INTEROP.md)."""
+    from fmpy import extract
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave, fmi2Discard, fmi2LastSuccessfulTime, fmi2Terminated
+
+    path = str(fmus_dir / "RateLoop.fmu")
+    md = read_model_description(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier="RateLoop", instanceName="r")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, H)
+    assert not fmu.getBooleanStatus(fmi2Terminated)
+    with pytest.raises(FMICallException) as err:
+        fmu.doStep(H, 2 * H)
+    assert err.value.status == fmi2Discard
+    assert fmu.getRealStatus(fmi2LastSuccessfulTime) == H
+    assert fmu.getBooleanStatus(fmi2Terminated)          # and it stays so
+    fmu.doStep(H, H)
+    assert fmu.getRealStatus(fmi2LastSuccessfulTime) == 2 * H and fmu.getBooleanStatus(fmi2Terminated)
+    fmu.terminate()
+    fmu.freeInstance()

@@ -1,0 +1,45 @@
+"""What an FMU's embedded interpreter needs: the standard library and the code the FMU carries."""
+
+import json
+import subprocess
+import sys
+import zipfile
+
+import pytest
+
+from components.parameters import COMPONENTS
+
+SLAVE_CLASS = {"Plant": "Plant", "RateLoop": "RateLoop", "PositionController": "PositionController",
+               "Backlash": "Backlash"}
+
+CODE = r"""
+import importlib, json, sys
+res, module, cls = sys.argv[1], sys.argv[2], sys.argv[3]
+sys.path.insert(0, res)                      # what pythonfmu does with the FMU's resources/
+slave = getattr(importlib.import_module(module), cls)(instance_name="x", resources=res)
+slave.setup_experiment(0.0, None, None)
+slave.enter_initialization_mode()
+slave.exit_initialization_mode()
+reals = [v.value_reference for v in slave.vars.values() if type(v).__name__ == "Real"]
+outs = []
+for k in range(50):
+    assert slave.do_step(k * 0.005, 0.005)
+    outs.append(slave.get_real(reals))
+own = {"components", "pythonfmu", module}
+foreign = sorted({m.split(".")[0] for m in sys.modules} - set(sys.stdlib_module_names) - own - {"__main__"})
+print(json.dumps({"foreign": foreign, "n": len(outs)}))
+"""
+
+
+@pytest.mark.parametrize("name", COMPONENTS)
+def test_the_fmu_code_runs_on_the_standard_library_alone(fmus_dir, tmp_path, name):
+    """-I -S: no site-packages, no PYTHONPATH, no user site; only resources/ on the path."""
+    with zipfile.ZipFile(fmus_dir / f"{name}.fmu") as z:
+        z.extractall(tmp_path)
+    res = tmp_path / "resources"
+    module = (res / "slavemodule.txt").read_text().strip()
+    proc = subprocess.run([sys.executable, "-I", "-S", "-c", CODE, str(res), module, SLAVE_CLASS[name]],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out == {"foreign": [], "n": 50}
