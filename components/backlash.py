@@ -67,6 +67,10 @@ class Backlash:
             raise ValueError(f"Backlash theta_2 = {p['theta_2']} must exceed theta_1 = {p['theta_1']}")
         self.p = p
         self.a, self.b = filter_coefficients(p["filter_corner"])
+        # constants of countertorque(), evaluated once as it states them
+        self._mode2 = int(p["mode"]) == 2
+        self._half = 50.0 * p["countertorque_ratio"]
+        self._constant = self._half * p["T_max"] / 100.0
         self.reset()
 
     def reset(self):
@@ -74,10 +78,10 @@ class Backlash:
 
     def countertorque(self):
         """dT (N m) in force for this sample: added to motor 2, taken from motor 1."""
+        if not self._mode2:
+            return self._constant                    # 50 countertorque_ratio percent of T_max
         p = self.p
-        half = 50.0 * p["countertorque_ratio"]      # dT in percent of T_max
-        if int(p["mode"]) == 2:
-            half = countertorque_share(self.load_filtered, p["theta_1"], p["theta_2"], half)
+        half = countertorque_share(self.load_filtered, p["theta_1"], p["theta_2"], self._half)
         return half * p["T_max"] / 100.0
 
     def output(self, torque_command):
@@ -85,6 +89,12 @@ class Backlash:
         c = self.countertorque()
         half = 0.5 * torque_command
         return half - c, half + c
+
+    def signals(self, torque_command):
+        """This sample's (motor 1 torque command, motor 2 torque command, countertorque)."""
+        c = self.countertorque()
+        half = 0.5 * torque_command
+        return half - c, half + c, c
 
     def advance(self, torque_command):
         """Eq. (7) on the load: the filtered load of the next sample."""

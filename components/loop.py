@@ -6,7 +6,7 @@ baseline of the benchmarks. Signals at the edges are in degrees.
 """
 
 from .backlash import Backlash
-from .plant import Plant
+from .plant import OUTPUTS, Plant
 from .position import PositionController
 from .rate_loop import RateLoop
 from .units import DEG
@@ -31,19 +31,19 @@ class ClosedLoop:
 
     def step(self, command_deg):
         """One sample: command (deg, or deg/s with rate_input) in, plant outputs (SI) before the step out."""
-        out = self.plant.outputs()
+        command_deg = float(command_deg)  # a NumPy scalar would slow every operation downstream
+        values = self.plant.output_values()
+        out = dict(zip(OUTPUTS, values))
         if self.rate_input:
             w_c = command_deg * DEG
         else:
-            r = command_deg * DEG
-            y = out["encoder_position"]
-            w_c = self.position.output(r, y)
-        w_fb = out["motor_rate"]
-        t_c = self.rate.output(w_c, w_fb)
+            # output and advance at once: advancing changes only the controller's own state
+            w_c = self.position.step(command_deg * DEG, values[0])    # encoder_position
+        w_fb = values[4]                                              # motor_rate
+        rate = self.rate
+        t_c = rate.output(w_c, w_fb)
         t1, t2 = self.backlash.output(t_c)
-        if not self.rate_input:
-            self.position.advance(r, y)
-        self.rate.advance(w_c, w_fb)
+        rate.advance(w_c, w_fb)
         self.backlash.advance(t_c)
         self.plant.step(t1, t2)
         out["rate_command"] = w_c
@@ -54,4 +54,5 @@ class ClosedLoop:
 
     def run(self, commands_deg):
         """Step through a sequence of commands; return the list of per-sample outputs."""
-        return [self.step(c) for c in commands_deg]
+        step = self.step
+        return [step(c) for c in commands_deg]

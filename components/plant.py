@@ -26,6 +26,30 @@ N_STATE = 10
 I1, I2, TM1, TM2, WM1, WM2, TA, WA, Q1, Q2 = range(N_STATE)
 _CHECK_POINTS = 5  # points of the step (end included) at which the contact mode is checked
 
+OUTPUTS = ("encoder_position", "antenna_position", "antenna_rate", "antenna_acceleration", "motor_rate",
+           "motor_position_1", "motor_position_2", "motor_current_1", "motor_current_2",
+           "mesh_torque_1", "mesh_torque_2")
+"""Names of the outputs, in the order of ``Plant.output_values()``."""
+
+_SHARED = {}      # parameter values -> discretized matrices and compiled kernels
+_SHARED_MAX = 32  # parameter sets kept (a sweep over plant parameters makes many)
+
+
+def _shared_cache(p):
+    """The cache of matrices and kernels for one set of parameter values, shared by every
+    Plant with those values (they depend on nothing else)."""
+    key = tuple(sorted(p.items()))
+    cache = _SHARED.get(key)
+    if cache is None:
+        if len(_SHARED) >= _SHARED_MAX:
+            del _SHARED[next(iter(_SHARED))]
+        cache = _SHARED[key] = {}
+    return cache
+
+
+class _NotCompilable(Exception):
+    pass
+
 
 def quantize(theta, resolution):
     """Encoder reading: ``theta`` rounded to the nearest multiple of ``resolution`` (0 = ideal)."""
@@ -50,8 +74,21 @@ class Plant:
         p.update(params)
         self.p = p
         self.dt = SAMPLE_TIME
-        self._cache = {}
+        self._cache = _shared_cache(p)
+        self._setup_fast_path()
         self.reset()
+
+    def __getstate__(self):
+        # the compiled kernels cannot be pickled; they are shared and rebuilt on demand
+        state = dict(self.__dict__)
+        for key in ("_cache", "_full", "_sub"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._cache = _shared_cache(self.p)
+        self._setup_fast_path()
 
     # ------------------------------------------------------------- set-up
     def reset(self):
@@ -135,6 +172,43 @@ class Plant:
 
     def step(self, torque_1, torque_2, disturbance=0.0, h=None):
         """Advance the state by one step h (default the 5 ms sample time) with inputs held."""
+        if h is None or h == self.dt:
+            # the sample step: the same arithmetic as _step_generic, through kernels compiled
+            # once per contact mode (see _kernel)
+            kt, imax = self._kt, self._imax
+            c1 = torque_1 / kt
+            c1 = -imax if c1 < -imax else (imax if c1 > imax else c1)
+            c2 = torque_2 / kt
+            c2 = -imax if c2 < -imax else (imax if c2 > imax else c2)
+            x = self.x
+            n, b, nb = self._n, self._b, self._nb
+            d = x[TM1] / n - x[TA]
+            s1 = 1 if d > b else (-1 if d < nb else 0)
+            d = x[TM2] / n - x[TA]
+            s2 = 1 if d > b else (-1 if d < nb else 0)
+            slot = 3 * s1 + s2 + 4 + (9 if disturbance != 0.0 else 0)
+            kernel = self._full[slot] or self._kernel(slot, True)
+            new = kernel(x, c1, c2, disturbance)
+            if new is None:
+                # a mesh opens or closes inside the step: `substeps` exact sub-steps, the
+                # contact mode set anew at each
+                sub = self._sub
+                off = 9 if disturbance != 0.0 else 0
+                for _ in range(self._nsub):
+                    d = x[TM1] / n - x[TA]
+                    s1 = 1 if d > b else (-1 if d < nb else 0)
+                    d = x[TM2] / n - x[TA]
+                    s2 = 1 if d > b else (-1 if d < nb else 0)
+                    slot = 3 * s1 + s2 + 4 + off
+                    x = (sub[slot] or self._kernel(slot, False))(x, c1, c2, disturbance)
+                new = x
+            self.x = new
+            self.time += self.dt
+            return
+        self._step_generic(torque_1, torque_2, disturbance, h)
+
+    def _step_generic(self, torque_1, torque_2, disturbance=0.0, h=None):
+        """The step as the model states it (any h); the reference of the compiled kernels."""
         h = self.dt if h is None else h
         p = self.p
         imax = p["T_max"] / p["k_t"]
@@ -161,26 +235,98 @@ class Plant:
             self.x = _apply(self._discrete(self.mode_of(self.x), hs), self.x + list(u))
         self.time += h
 
+    # ------------------------------------------------------------- compiled kernels
+    def _setup_fast_path(self):
+        p = self.p
+        self._kt = p["k_t"]
+        self._imax = p["T_max"] / p["k_t"]
+        self._n = p["N_g"]
+        self._b = 0.5 * p["backlash"]
+        self._nb = -self._b
+        self._nsub = max(1, int(p["substeps"]))
+        # kernels by slot 3 s1 + s2 + 4 (+ 9 with a disturbance torque): full step with the
+        # contact check, and sub-step without
+        self._full = self._cache.setdefault("full kernels", [None] * 18)
+        self._sub = self._cache.setdefault("sub kernels", [None] * 18)
+
+    def _kernel(self, slot, full):
+        """Compile the step of one contact mode into straight-line Python.
+
+        The kernel computes exactly what _step_generic computes, term by term in
+        the same order (x0..x9, i_c1, i_c2, T_d, 1), so its results are the same
+        floating-point numbers. Terms whose coefficient is exactly zero are left
+        out (a zero product does not change a sum), as is the disturbance column
+        when the disturbance is zero. The full-step kernel returns None when the
+        contact mode changes at one of the check points of the step.
+        """
+        with_d = slot >= 9
+        s1, s2 = divmod(slot - (9 if with_d else 0), 3)
+        mode = (s1 - 1, s2 - 1)
+        names = [f"x{i}" for i in range(N_STATE)] + ["u0", "u1", "u2", None]
+
+        def dot(row):
+            terms = []
+            for a, name in zip(row, names):
+                if a == 0.0 or (name == "u2" and not with_d):
+                    continue
+                if not math.isfinite(a):
+                    raise _NotCompilable
+                terms.append(repr(a) if name is None else f"({a!r})*{name}")
+            return " + ".join(terms) if terms else "0.0"
+
+        h = self.dt if full else self.dt / self._nsub
+        lines = ["def kernel(x, u0, u1, u2):", f"    {', '.join(names[:N_STATE])}, = x"]
+        if full:
+            b, nb = repr(self._b), repr(self._nb)
+            for r, row in enumerate(self._checker(mode)):
+                # consistent when _side(d, b) is the mode's side (NaN counts as in the gap)
+                cond = {1: f"d > {b}", -1: f"d < {nb}", 0: f"not (d > {b} or d < {nb})"}[mode[r % 2]]
+                lines.append(f"    d = {dot(row)}")
+                lines.append(f"    if not ({cond}):\n        return None")
+        rows = self._discrete(mode, h)
+        lines.append("    return [" + ",\n            ".join(dot(row) for row in rows) + "]")
+        try:
+            namespace = {}
+            exec(compile("\n".join(lines), f"<plant kernel {mode}>", "exec"), namespace)
+            kernel = namespace["kernel"]
+        except _NotCompilable:
+            kernel = self._interpreted(mode, h, full)
+        (self._full if full else self._sub)[slot] = kernel
+        return kernel
+
+    def _interpreted(self, mode, h, full):
+        """The kernel for matrices with a non-finite entry: the generic arithmetic."""
+        checker = self._checker(mode) if full else ()
+        rows = self._discrete(mode, h)
+        b = self._b
+
+        def kernel(x, u0, u1, u2):
+            z = x + [u0, u1, u2, 1.0]
+            for r, row in enumerate(checker):
+                if _side(sum(a * v for a, v in zip(row, z)), b) != mode[r % 2]:
+                    return None
+            return _apply(rows, z)
+        return kernel
+
     # ------------------------------------------------------------- outputs
     def outputs(self):
         """Outputs at the current time (SI); none depends on the inputs of this instant."""
-        p = self.p
+        return dict(zip(OUTPUTS, self.output_values()))
+
+    def output_values(self):
+        """The outputs as a tuple in the order of ``OUTPUTS``."""
         x = self.x
-        n = p["N_g"]
-        t1, t2 = self.mesh_torques()
-        return {
-            "encoder_position": quantize(x[TA], p["encoder_resolution"]),
-            "antenna_position": x[TA],
-            "antenna_rate": x[WA],
-            "antenna_acceleration": (t1 + t2 - p["d_a"] * x[WA]) / p["J_a"],
-            "motor_rate": 0.5 * (x[WM1] + x[WM2]) / n,
-            "motor_position_1": x[TM1] / n,
-            "motor_position_2": x[TM2] / n,
-            "motor_current_1": x[I1],
-            "motor_current_2": x[I2],
-            "mesh_torque_1": t1,
-            "mesh_torque_2": t2,
-        }
+        p = self.p
+        n, b, kg, cg = self._n, self._b, p["k_g"], p["c_g"]
+        ta, wa = x[TA], x[WA]
+        d = x[TM1] / n - ta
+        s = 1 if d > b else (-1 if d < -b else 0)
+        t1 = kg * (d - s * b) + cg * (x[WM1] / n - wa) if s else 0.0
+        d = x[TM2] / n - ta
+        s = 1 if d > b else (-1 if d < -b else 0)
+        t2 = kg * (d - s * b) + cg * (x[WM2] / n - wa) if s else 0.0
+        return (quantize(ta, p["encoder_resolution"]), ta, wa, (t1 + t2 - p["d_a"] * wa) / p["J_a"],
+                0.5 * (x[WM1] + x[WM2]) / n, x[TM1] / n, x[TM2] / n, x[I1], x[I2], t1, t2)
 
     def mesh_torques(self):
         p = self.p

@@ -51,11 +51,15 @@ class CommandPreprocessor:
     def output(self, r):
         """(r_f, v): this sample's output and its rate."""
         dt = self.dt
-        e = self.r_prev - self.r_f
-        v = (r - self.r_prev) / dt + cpp_gain(e, self.e_o, self.k_o, self.k_v) * e
-        v = clamp(v, self.v_max)
+        r_prev = self.r_prev
+        e = r_prev - self.r_f
+        v = (r - r_prev) / dt + (self.k_o if abs(e) >= self.e_o else self.k_v) * e  # cpp_gain, Eq. (4)
+        limit = self.v_max
+        v = -limit if v < -limit else (limit if v > limit else v)                # clamp
         dv = self.a_max * dt
-        v = self.v + clamp(v - self.v, dv)
+        w = self.v
+        step = v - w
+        v = w + (-dv if step < -dv else (dv if step > dv else step))
         return self.r_f + v * dt, v
 
     def advance(self, r):
@@ -76,6 +80,12 @@ class PositionController:
         self.cpp = CommandPreprocessor(p["v_max"], p["a_max"], p["e_o"], p["k_o"], p["k_v"], self.dt)
         tau = p["tau_ff"]
         self.ff_pole = math.exp(-self.dt / tau) if tau > 0 else 0.0
+        # constants of the sample, evaluated once as the formulas below state them
+        self._cpp_on = bool(p["cpp_enabled"])
+        self._ff_gain = 1.0 - self.ff_pole
+        self._k_p, self._k_i, self._k_ff = p["k_p"], p["k_i"], p["k_ff"]
+        self._v_max, self._dv = p["v_max"], p["a_max"] * self.dt
+        self._e_i_max = p["e_i_max"]
         self.reset()
 
     def reset(self, r0=0.0):
@@ -85,40 +95,62 @@ class PositionController:
         self.ff = 0.0             # last filtered feedforward rate, rad/s
         self.u = 0.0              # last rate command, rad/s
 
-    def _sample(self, r, y):
-        p = self.p
-        if p["cpp_enabled"]:
+    def sample(self, r, y):
+        """Everything this sample computes, without changing the state:
+        (rate command, servo error, feedforward rate, preprocessed command, its rate, hold)."""
+        if self._cpp_on:
             r_f, v_cmd = self.cpp.output(r)
         else:
             r_f, v_cmd = r, (r - self.r_prev) / self.dt
         e = r_f - y
-        ff = self.ff_pole * self.ff + (1.0 - self.ff_pole) * v_cmd
-        demand = p["k_p"] * e + p["k_i"] * self.integral + p["k_ff"] * ff
-        u = clamp(demand, p["v_max"])
+        pole = self.ff_pole
+        ff = pole * self.ff + self._ff_gain * v_cmd
+        demand = self._k_p * e + self._k_i * self.integral + self._k_ff * ff
+        limit = self._v_max
+        u = -limit if demand < -limit else (limit if demand > limit else demand)    # clamp
         du = u - self.u
-        dv = p["a_max"] * self.dt
+        dv = self._dv
         limited = u != demand or abs(du) > dv
         if abs(du) > dv:
-            u = self.u + clamp(du, dv)
+            u = self.u + (-dv if du < -dv else (dv if du > dv else du))              # clamp
         # conditional integration: the integral stops while a limiter holds the output
         # back and the error would push it further (anti-windup beyond the e_i_max clamp)
-        self._hold = limited and (demand - u) * e > 0.0
+        hold = limited and (demand - u) * e > 0.0
+        return u, e, ff, r_f, v_cmd, hold
+
+    def _sample(self, r, y):
+        u, e, ff, r_f, _, self._hold = self.sample(r, y)
         return u, e, ff, r_f
 
     def output(self, position_command, encoder_position):
         """Rate command (rad/s) for this sample."""
-        return self._sample(position_command, encoder_position)[0]
+        return self.sample(position_command, encoder_position)[0]
 
     def signals(self, position_command, encoder_position):
         """This sample's (rate command, servo error, feedforward rate, preprocessed command)."""
         return self._sample(position_command, encoder_position)
 
     def advance(self, position_command, encoder_position):
-        u, e, ff, _ = self._sample(position_command, encoder_position)
-        if self.p["cpp_enabled"]:
-            self.cpp.advance(position_command)
+        self.commit(position_command, self.sample(position_command, encoder_position))
+
+    def step(self, position_command, encoder_position):
+        """output() and advance() in one: the rate command of this sample, the state committed."""
+        s = self.sample(position_command, encoder_position)
+        self.commit(position_command, s)
+        return s[0]
+
+    def commit(self, position_command, sample):
+        """Commit a ``sample(position_command, y)`` taken in the current state."""
+        u, e, ff, r_f, v_cmd, hold = sample
+        self._hold = hold
+        if self._cpp_on:
+            cpp = self.cpp
+            cpp.r_f, cpp.v = r_f, v_cmd
+            cpp.r_prev = position_command
         self.r_prev = position_command
-        if not self._hold:
-            self.integral = clamp(self.integral + e * self.dt, self.p["e_i_max"])
+        if not hold:
+            x = self.integral + e * self.dt
+            limit = self._e_i_max
+            self.integral = -limit if x < -limit else (limit if x > limit else x)
         self.ff = ff
         self.u = u

@@ -21,7 +21,7 @@ from components.parameters import COMPONENTS, JACOBI_STABLE, ParameterError, fro
 
 EXIT_USAGE = 2
 
-EXTRA_COMMANDS = ("orchestrator.reproduce",)
+EXTRA_COMMANDS = ("orchestrator.reproduce", "benchmarks.bench", "orchestrator.sweep", "orchestrator.crosscheck")
 """Modules with an ``add_parser(subparsers)`` that registers one more subcommand."""
 
 

@@ -13,13 +13,27 @@ No physics here. Two masters:
 
 A run that diverges (a non-finite value or a guarded output beyond its limit)
 stops with a message that names the variable, the time and the limit.
+
+The stepping loop is planned once per run (``_plan``) and then only executes
+the plan: value references are resolved into ctypes arrays before the first
+step, each FMU's inputs are set with one ``fmi2SetReal`` and its outputs read
+with one ``fmi2GetReal`` per communication point (so the Gauss-Seidel loop of
+the test bed takes 4 reads, 4 writes and 4 steps, the fewest its connections
+allow), the calls go straight to the FMU's C functions with preallocated
+buffers rather than through fmpy's allocating wrappers, and every output is
+recorded into one preallocated array. FMUs made by pythonfmu run Python in this
+interpreter and need the GIL for every call; in a process with a single thread
+they are called without releasing it. ``run(..., profile={})`` times every FMI
+call of the plan.
 """
 
-from ctypes import byref
+import ctypes
 from dataclasses import dataclass, field
 import math
 import shutil
 import tempfile
+import threading
+import time as _time
 import zipfile
 from pathlib import Path
 
@@ -87,6 +101,20 @@ def causal_order(connections, deps):
     return order
 
 
+def _timed(call, profile, label):
+    """``call`` wrapped to add its calls and seconds to ``profile[label]``."""
+    entry = profile.setdefault(label, [0, 0.0])
+    clock = _time.perf_counter
+
+    def timed(*args):
+        t0 = clock()
+        status = call(*args)
+        entry[1] += clock() - t0
+        entry[0] += 1
+        return status
+    return timed
+
+
 class _Unit:
     """One FMU instance with its variables resolved to value references."""
 
@@ -103,10 +131,38 @@ class _Unit:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+        self.raw = self._raw_functions()
         self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
         self.output_vrs = [v.valueReference for v in self.outputs]
         self.deps = {u.variable.name: [d.name for d in (u.dependencies or [])] for u in self.md.outputs}
         self.units = {u.name: u for u in self.md.unitDefinitions}
+
+    def _raw_functions(self):
+        """fmi2GetReal, fmi2SetReal and fmi2DoStep of the loaded library, for the stepping loop:
+        {"release": (...), "hold": (...)}.
+
+        They are new function objects over the library fmpy loaded, without ``argtypes``:
+        the loop passes arguments that are already ctypes objects of the exact C types,
+        which saves ctypes' per-argument conversion (about half the cost of a call). The
+        "release" set releases the GIL during each call, as fmpy's functions do. A
+        pythonfmu FMU runs its Python code in this interpreter and takes the GIL back on
+        every call; for it there is also a "hold" set (a PyDLL view of the library) that
+        keeps the GIL instead, a few per cent faster in a process with one thread but much
+        slower when another thread waits for the GIL (a Dask worker's event loop): the
+        plan of a run takes it only when the process has a single thread.
+        """
+        def functions(view):
+            lib = view(self.fmu.dll._name, handle=self.fmu.dll._handle)
+            out = []
+            for name in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep"):
+                f = getattr(lib, name)
+                f.restype = ctypes.c_int
+                out.append(f)
+            return tuple(out)
+
+        release = functions(ctypes.CDLL)
+        tool = (self.md.generationTool or "").lower()
+        return {"release": release, "hold": functions(ctypes.PyDLL) if tool.startswith("pythonfmu") else release}
 
     def var(self, name, causality=None):
         v = self.vars.get(name)
@@ -129,6 +185,31 @@ class _Unit:
             self.fmu.setBoolean(vr, [bool(value)])
         else:
             raise MasterError(f"{self.name}.{name} has unsupported type {v.type}")
+
+    def set_parameters(self, values):
+        """Set {name: value} with one call per type (as set_parameter checks each)."""
+        real, integer, boolean = ([], []), ([], []), ([], [])
+        for name, value in values.items():
+            v = self.var(name, ("parameter",))
+            if v.type == "Real":
+                if not math.isfinite(float(value)):
+                    raise MasterError(f"{self.name}.{name} = {value!r} is not finite")
+                real[0].append(v.valueReference)
+                real[1].append(float(value))
+            elif v.type == "Integer":
+                integer[0].append(v.valueReference)
+                integer[1].append(int(value))
+            elif v.type == "Boolean":
+                boolean[0].append(v.valueReference)
+                boolean[1].append(bool(value))
+            else:
+                raise MasterError(f"{self.name}.{name} has unsupported type {v.type}")
+        if real[0]:
+            self.fmu.setReal(*real)
+        if integer[0]:
+            self.fmu.setInteger(*integer)
+        if boolean[0]:
+            self.fmu.setBoolean(*boolean)
 
     def display(self, v):
         """(unit, display unit, factor, offset) of a Real variable."""
@@ -240,13 +321,33 @@ class Master:
         deps = {name: u.deps for name, u in self.units.items()}
         return causal_order(self.connections, deps)
 
+    def set_parameters(self, overrides):
+        """Replace the parameter overrides for the next runs: {component: {name: SI value}} over
+        the package's parameter sets (the FMUs stay loaded; each run resets them)."""
+        unknown = set(overrides) - set(self.units)
+        if unknown:
+            raise MasterError(f"unknown component(s) {', '.join(sorted(unknown))}; "
+                              f"allowed: {', '.join(self.units)}")
+        parameters = {}
+        for name, unit in self.units.items():
+            values = dict(self.system.parameters.get(name, {}))
+            values.update(overrides.get(name, {}))
+            for pname in values:
+                unit.var(pname, ("parameter",))
+            parameters[name] = values
+        self.parameters = parameters
+
     # ------------------------------------------------------------ running
-    def run(self, stop_time, inputs=None, progress=None):
+    def run(self, stop_time, inputs=None, progress=None, profile=None):
         """Run from 0 to ``stop_time`` (s).
 
         ``inputs`` maps a system input (``position_command``) or an FMU input
         (``RateLoop.rate_command``) to an array of SI values at the communication
         points 0, h, 2h, ... (one more than the number of steps).
+
+        ``profile``, a dict, receives the time spent in each FMI call of the stepping
+        loop: ``{"Unit.fmi2GetReal": [calls, seconds], ...}`` (timing each call costs
+        time of its own; use it to see where the time goes, not to time the run).
         """
         h = self.system.step_size
         n = int(round(stop_time / h))
@@ -265,63 +366,220 @@ class Master:
             values = np.asarray(values, dtype=float)
             if values.shape != (n + 1,):
                 raise MasterError(f"input {key!r} has {values.size} samples; {n + 1} needed")
-            drives.append((self.units[comp].fmu, vr, values))
+            drives.append((comp, vr, values))
         for name, unit in self.units.items():
             if self._runs:
                 unit.fmu.reset()
             unit.fmu.setupExperiment(startTime=0.0, stopTime=n * h)
-            for pname, value in self.parameters[name].items():
-                unit.set_parameter(pname, value)
+            unit.set_parameters(self.parameters[name])
         self._runs += 1
         for unit in self.units.values():
             unit.fmu.enterInitializationMode()
         # inputs of the first sample are known before initialization ends
-        for fmu, vr, values in drives:
-            fmu.setReal([vr], [values[0]])
+        for comp, vr, values in drives:
+            self.units[comp].fmu.setReal([vr], [values[0]])
         for unit in self.units.values():
             unit.fmu.exitInitializationMode()
 
-        ncol = len(self.columns)
-        data = np.empty((n + 1, ncol))
+        plan = self._plan(drives, profile)
+        row = plan["row"]
+        exchange, advance = self._compile(plan)
+        rowview = np.frombuffer(row, dtype=float, count=len(self.columns))
+        data = np.empty((n + 1, len(self.columns)))
         time = np.arange(n + 1) * h
         guards = [(self.columns.index(k), k, lim) for k, lim in self.guards.items()]
-        units = {name: u.fmu for name, u in self.units.items()}
-        order = [(units[a], [svr], units[b], [dvr]) for a, ac, b, bc, svr, dvr in self.order]
         every = max(1, n // 50)
+        inf = math.inf
         for k in range(n + 1):
-            t = k * h
-            if self.algorithm == "gauss-seidel":
-                for fmu, vr, values in drives:
-                    fmu.setReal([vr], [values[k]])
-                for src, svr, dst, dvr in order:
-                    dst.setReal(dvr, src.getReal(svr))
-                self._read(data[k])
-            else:
-                self._read(data[k])
-                values_now = [src.getReal(svr) for src, svr, _, _ in order]
-                for (src, svr, dst, dvr), v in zip(order, values_now):
-                    dst.setReal(dvr, v)
-                for fmu, vr, values in drives:
-                    fmu.setReal([vr], [values[k]])
-            self._check(data[k], t, guards)
+            exchange(k)                             # inputs set and outputs read, into row
+            data[k] = rowview
+            if not rowview.dot(rowview) < inf:      # a NaN or an infinity somewhere (or an overflow)
+                self._check(data[k], k * h, guards)
+            for i, name, limit in guards:
+                if abs(row[i]) > limit:
+                    self._check(data[k], k * h, guards)
             if k == n:
                 break
-            for name, fmu in units.items():
-                try:
-                    fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-                except FMICallException as err:
-                    why = "; ".join(m for who, s, m in self.messages if who == name) or str(err)
-                    raise MasterError(f"{name} refused the step at t = {t:g} s: {why}") from None
+            advance(k * h)                          # every FMU steps from t = k h
             if progress is not None and k % every == 0:
                 progress(k, n)
         return Result(time, data, list(self.columns), dict(self.meta), self.settings(stop_time))
 
-    def _read(self, row):
+    def _compile(self, plan):
+        """The plan as two straight-line functions, ``exchange(k)`` and ``advance(t)``.
+
+        ``exchange(k)`` fills the driven inputs with sample k, and makes the plan's reads
+        and writes in order; ``advance(t)`` steps every FMU from t. Each buffer, function
+        and argument is bound as a local of the function, so a communication point runs
+        with no lookup, loop or allocation beyond the FMI calls themselves.
+        """
+        env = {"row": plan["row"], "now": plan["time"]}
+        lines = []
+        for j, (buf, i, values) in enumerate(plan["drives"]):
+            env[f"d{j}"], env[f"v{j}"] = buf, values
+            lines.append(f"d{j}[{i}] = v{j}[k]")
+        labels = []
+        for i, (call, args, copies, what) in enumerate(plan["ops"]):
+            for buf, j, src in copies:
+                env[f"b{i}"] = buf
+                lines.append(f"b{i}[{j}] = row[{src}]")
+            env[f"f{i}"] = call
+            for m, a in enumerate(args):
+                env[f"a{i}_{m}"] = a
+            lines.append(f"s = f{i}({', '.join(f'a{i}_{m}' for m in range(len(args)))})")
+            lines.append(f"if s > 1: failed({i}, s)")
+            labels.append(what)
+
+        def failed(i, status):
+            raise FMICallException(function=labels[i], status=status)
+
+        step_lines = ["now.value = t"]
+        names = []
+        for i, (call, args, name) in enumerate(plan["steppers"]):
+            env[f"g{i}"] = call
+            for m, a in enumerate(args):
+                env[f"c{i}_{m}"] = a
+            step_lines.append(f"s = g{i}({', '.join(f'c{i}_{m}' for m in range(len(args)))})")
+            step_lines.append(f"if s > 1: refused({i}, s, t)")
+            names.append(name)
+
+        def refused(i, status, t):
+            name = names[i]
+            why = "; ".join(m for who, s, m in self.messages if who == name) or \
+                str(FMICallException(function="fmi2DoStep", status=status))
+            raise MasterError(f"{name} refused the step at t = {t:g} s: {why}")
+
+        env["failed"], env["refused"] = failed, refused
+        bound = ", ".join(f"{name}={name}" for name in env)
+        source = (f"def exchange(k, {bound}):\n    " + "\n    ".join(lines or ["pass"]) + "\n"
+                  f"def advance(t, {bound}):\n    " + "\n    ".join(step_lines) + "\n")
+        namespace = dict(env)
+        exec(compile(source, "<master plan>", "exec"), namespace)
+        return namespace["exchange"], namespace["advance"]
+
+    def _plan(self, drives, profile=None):
+        """The FMI calls of one communication point, with their buffers.
+
+        Returns {"row": ctypes array of every recorded output, "ops": [(function, args,
+        copies, label)], "steppers": [(fmi2DoStep, component, name)], "drives": [(buffer,
+        index, values)]}. A read writes an FMU's outputs into its slice of ``row``; before a
+        write, ``copies`` (buffer, index, row index) move the connected outputs into the
+        FMU's input buffer; ``drives`` fill the inputs driven from outside at each point.
+        """
+        c_double = ctypes.c_double
+        vr_array = lambda vrs: (ctypes.c_uint * len(vrs))(*vrs)
+        names = list(self.units)
+        row = (c_double * max(1, len(self.columns)))()
+        column = {}                      # (unit, vr) -> index in row
+        reads = {}                       # unit -> (vrs, offset)
         i = 0
         for unit, vrs in self._record:
-            if vrs:
-                row[i:i + len(vrs)] = unit.fmu.getReal(vrs)
-                i += len(vrs)
+            reads[unit.name] = (list(vrs), i)
+            for vr in vrs:
+                column[(unit.name, vr)] = i
+                i += 1
+        for a, ac, b, bc, svr, dvr in self.order:
+            if (a, svr) not in column:
+                raise MasterError(f"connection {a}.{ac} -> {b}.{bc}: only Real variables can be connected")
+        incoming = {(b, dvr) for a, ac, b, bc, svr, dvr in self.order}
+        incoming |= {(comp, vr) for comp, vr, _ in drives}
+        inputs_vr = {name: {v.name: v.valueReference for v in u.md.modelVariables if v.causality == "input"}
+                     for name, u in self.units.items()}
+
+        writes = {name: [] for name in names}     # unit -> [(vr, ("row", i) or ("drive", j))]
+        schedule = []                             # ("read", unit, vrs, offset) or ("write", unit, list)
+
+        def flush(u):
+            if writes[u]:
+                schedule.append(("write", u, writes[u]))
+                writes[u] = []
+
+        if self.algorithm == "jacobi":
+            for u in names:
+                vrs, offset = reads[u]
+                if vrs:
+                    schedule.append(("read", u, vrs, offset))
+            for a, ac, b, bc, svr, dvr in self.order:
+                writes[b].append((dvr, ("row", column[(a, svr)])))
+            for j, (comp, vr, _) in enumerate(drives):
+                writes[comp].append((vr, ("drive", j)))
+            for u in names:
+                flush(u)
+        else:
+            written = set()                       # (unit, vr) set in this sample so far
+            for j, (comp, vr, _) in enumerate(drives):
+                writes[comp].append((vr, ("drive", j)))
+                written.add((comp, vr))
+            done, partial = set(), set()
+
+            def ready(u):
+                """Every input that an output of u depends on is set (or fed by nothing)."""
+                unit = self.units[u]
+                for deps in unit.deps.values():
+                    for d in deps:
+                        vr = inputs_vr[u].get(d)
+                        if vr is not None and (u, vr) in incoming and (u, vr) not in written:
+                            return False
+                return True
+
+            for a, ac, b, bc, svr, dvr in self.order:
+                if a not in done:
+                    if ready(a):
+                        flush(a)
+                        vrs, offset = reads[a]
+                        schedule.append(("read", a, vrs, offset))
+                        done.add(a)
+                    elif (a, svr) not in partial:
+                        flush(a)
+                        schedule.append(("read", a, [svr], column[(a, svr)]))
+                        partial.add((a, svr))
+                writes[b].append((dvr, ("row", column[(a, svr)])))
+                written.add((b, dvr))
+            for u in names:
+                if u not in done and reads[u][0]:
+                    flush(u)
+                    vrs, offset = reads[u]
+                    schedule.append(("read", u, vrs, offset))
+            for u in names:
+                flush(u)
+
+        # every argument is a ctypes object of the C type the function takes (no argtypes)
+        component = {name: ctypes.c_void_p(u.fmu.component) for name, u in self.units.items()}
+        size = ctypes.c_size_t
+        ops, fill = [], []
+        mode = "hold" if threading.active_count() == 1 else "release"
+        for entry in schedule:
+            u = self.units[entry[1]]
+            get, set_, _ = u.raw[mode]
+            if entry[0] == "read":
+                _, name, vrs, offset = entry
+                out = (c_double * len(vrs)).from_buffer(row, offset * ctypes.sizeof(c_double))
+                call, label = get, f"{name}.fmi2GetReal"
+                ops.append([call, (component[name], vr_array(vrs), size(len(vrs)), out), (), "fmi2GetReal"])
+            else:
+                _, name, items = entry
+                buf = (c_double * len(items))()
+                copies = []
+                for j, (vr, (kind, src)) in enumerate(items):
+                    if kind == "row":
+                        copies.append((buf, j, src))
+                    else:
+                        fill.append((buf, j, drives[src][2].tolist()))
+                call, label = set_, f"{name}.fmi2SetReal"
+                ops.append([call, (component[name], vr_array([vr for vr, _ in items]), size(len(items)), buf),
+                            tuple(copies), "fmi2SetReal"])
+            if profile is not None:
+                ops[-1][0] = _timed(call, profile, label)
+        now = c_double(0.0)                       # the communication point, set at each step
+        step = (now, c_double(self.system.step_size), ctypes.c_int(1))   # noSetFMUStatePriorToCurrentPoint
+        steppers = []
+        for name in names:
+            call = self.units[name].raw[mode][2]
+            if profile is not None:
+                call = _timed(call, profile, f"{name}.fmi2DoStep")
+            steppers.append((call, (component[name],) + step, name))
+        return {"row": row, "ops": [tuple(op) for op in ops], "steppers": steppers, "drives": fill, "time": now,
+                "schedule": [(e[0], e[1], len(e[2])) for e in schedule]}
 
     def _check(self, row, t, guards):
         if not np.all(np.isfinite(row)):

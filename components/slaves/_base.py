@@ -8,6 +8,11 @@
 * the slaves are direct feedthrough where their core is: an output getter
   computes this sample's value from the inputs as set, and ``do_step`` only
   advances the state;
+* the FMI calls of the stepping loop are served without pythonfmu's generic
+  per-variable dispatch: ``get_real`` answers from one tuple of all outputs,
+  computed at most once per set of inputs (``outputs``, cleared by any set and
+  by ``do_step``), ``set_real`` assigns inputs by value reference; other value
+  references (parameters, wrong types) go the generic way;
 * ``do_step`` refuses any communication step other than the 5 ms sample time,
   with the reason logged at fmi2Error level; the state is left untouched. The
   call returns fmi2Discard, since pythonfmu 0.7 maps a refused step to it (a
@@ -27,6 +32,11 @@ from components.parameters import SAMPLE_TIME
 from components.units import DEG
 
 VERSION = "0.1.0"
+_STEP_TOLERANCE = 1e-9 * SAMPLE_TIME
+
+
+def _set_nothing(slave, values):
+    pass
 
 # unit name -> (SI base-unit exponents, display units {name: factor})
 UNITS = {
@@ -73,6 +83,11 @@ class TestbedSlave(Fmi2Slave):
         self._meta = {}          # variable name -> (unit, display_unit, min, max)
         self._deps = {}          # output name -> list of input names it depends on
         self._core = None
+        self._values = None      # all outputs for the inputs as set, or None: to be computed
+        self._out_vrs = []       # value references of the outputs, in declaration order
+        self._out_index = {}     # output value reference -> position in the outputs tuple
+        self._in_names = {}      # input value reference -> attribute name
+        self._setters = {}       # tuple of input value references -> function setting them
         for p in parameters.table(self.component).values():
             self._param(p)
 
@@ -92,15 +107,79 @@ class TestbedSlave(Fmi2Slave):
 
     def _input(self, name, unit, description, display_unit=None, start=0.0):
         setattr(self, name, start)
-        self.register_variable(Real(name, causality=Fmi2Causality.input, description=description,
-                                    variability=Fmi2Variability.continuous))
+        var = Real(name, causality=Fmi2Causality.input, description=description,
+                   variability=Fmi2Variability.continuous)
+        self.register_variable(var)
+        self._in_names[var.value_reference] = name
         self._meta[name] = (unit, display_unit, -math.inf, math.inf)
 
-    def _output(self, name, unit, description, getter, depends_on=(), display_unit=None):
-        self.register_variable(Real(name, causality=Fmi2Causality.output, description=description,
-                                    variability=Fmi2Variability.continuous, getter=getter))
+    def _output(self, name, unit, description, depends_on=(), display_unit=None):
+        """Declare the next output: position len(outputs so far) of the tuple ``outputs()`` returns."""
+        i = len(self._out_vrs)
+        var = Real(name, causality=Fmi2Causality.output, description=description,
+                   variability=Fmi2Variability.continuous, getter=lambda: self.outputs()[i])
+        self.register_variable(var)
+        self._out_index[var.value_reference] = i
+        self._out_vrs.append(var.value_reference)
         self._meta[name] = (unit, display_unit, -math.inf, math.inf)
         self._deps[name] = list(depends_on)
+
+    # ------------------------------------------------------------ values
+    def compute_outputs(self):
+        """All outputs, in declaration order, from the inputs as set and the state."""
+        raise NotImplementedError
+
+    def outputs(self):
+        values = self._values
+        if values is None:
+            values = self._values = self.compute_outputs()
+        return values
+
+    def get_real(self, vrs):
+        values = self._values
+        if vrs == self._out_vrs:                  # the master's read: every output at once
+            if values is None:
+                values = self._values = self.compute_outputs()
+            return list(values)
+        index = self._out_index
+        for vr in vrs:
+            if vr not in index:
+                return super().get_real(vrs)      # parameters, inputs; a wrong type raises there
+        values = self.outputs()
+        return [values[index[vr]] for vr in vrs]
+
+    def set_real(self, vrs, values):
+        self._values = None
+        setter = self._setters.get(tuple(vrs))
+        if setter is None:
+            setter = self._setter(vrs)
+            if setter is None:
+                super().set_real(vrs, values)     # parameters; a wrong type raises there
+                return
+        setter(self, values)
+
+    def _setter(self, vrs):
+        """A function assigning ``values`` to the inputs ``vrs`` (plain instance attributes, what
+        pythonfmu's own setters assign), in order; None unless every vr is an input."""
+        names = [self._in_names.get(vr) for vr in vrs]
+        if None in names:
+            return None
+        if not names:
+            self._setters[()] = _set_nothing
+            return _set_nothing
+        namespace = {}
+        targets = ", ".join(f"self.{name}" for name in names)
+        exec(f"def setter(self, values):\n    {targets}, = values\n", namespace)
+        self._setters[tuple(vrs)] = namespace["setter"]
+        return namespace["setter"]
+
+    def set_integer(self, vrs, values):
+        self._values = None
+        super().set_integer(vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._values = None
+        super().set_boolean(vrs, values)
 
     # ------------------------------------------------------------ lifecycle
     def params(self):
@@ -111,6 +190,7 @@ class TestbedSlave(Fmi2Slave):
         return out
 
     def exit_initialization_mode(self):
+        self._values = None
         try:
             self._core = self.make_core(self.params())
         except ValueError as err:
@@ -125,8 +205,19 @@ class TestbedSlave(Fmi2Slave):
             self._core = self.make_core(self.params())
         return self._core
 
+    def do_step(self, current_time, step_size):
+        if abs(step_size - SAMPLE_TIME) > _STEP_TOLERANCE:
+            return self.check_step(step_size)
+        self.advance()
+        self._values = None
+        return True
+
+    def advance(self):
+        """Commit this sample (the inputs as set) and advance the state by one sample time."""
+        raise NotImplementedError
+
     def check_step(self, step_size):
-        if abs(step_size - SAMPLE_TIME) > 1e-9 * SAMPLE_TIME:
+        if abs(step_size - SAMPLE_TIME) > _STEP_TOLERANCE:
             msg = (f"{self.modelName}: communication step {step_size!r} s refused; this FMU is sampled "
                    f"at {SAMPLE_TIME} s and accepts only that step")
             self.log(msg, Fmi2Status.error)

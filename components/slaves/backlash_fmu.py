@@ -14,19 +14,17 @@ class Backlash(TestbedSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._input("torque_command", "N.m", "Total motor torque command (motor side)")
-        split = lambda i: (lambda: self.core().output(self.torque_command)[i])
         self._output("torque_command_1", "N.m", "Torque command of motor 1: half the total minus the countertorque",
-                     split(0), depends_on=("torque_command",))
+                     depends_on=("torque_command",))
         self._output("torque_command_2", "N.m", "Torque command of motor 2: half the total plus the countertorque",
-                     split(1), depends_on=("torque_command",))
-        self._output("countertorque", "N.m", "Countertorque dT in force this sample",
-                     lambda: self.core().countertorque())
+                     depends_on=("torque_command",))
+        self._output("countertorque", "N.m", "Countertorque dT in force this sample")
 
     def make_core(self, params):
         return backlash.Backlash(**params)
 
-    def do_step(self, current_time, step_size):
-        if not self.check_step(step_size):
-            return False
+    def compute_outputs(self):
+        return self.core().signals(self.torque_command)
+
+    def advance(self):
         self.core().advance(self.torque_command)
-        return True

@@ -16,7 +16,7 @@ class Plant(TestbedSlave):
         self._input("torque_command_1", "N.m", "Torque command of motor 1 (motor side)")
         self._input("torque_command_2", "N.m", "Torque command of motor 2 (motor side)")
         self._input("disturbance_torque", "N.m", "Disturbance torque on the antenna (e.g. wind)")
-        out = lambda key: (lambda: self.core().outputs()[key])
+        declared = []
         for name, unit, disp, desc in (
             ("encoder_position", "rad", "deg", "Antenna position read by the encoder (quantized)"),
             ("antenna_position", "rad", "deg", "True antenna azimuth position"),
@@ -30,13 +30,15 @@ class Plant(TestbedSlave):
             ("mesh_torque_1", "N.m", None, "Torque of pinion 1 on the bull gear (antenna side)"),
             ("mesh_torque_2", "N.m", None, "Torque of pinion 2 on the bull gear (antenna side)"),
         ):
-            self._output(name, unit, desc, out(name), display_unit=disp)
+            self._output(name, unit, desc, display_unit=disp)
+            declared.append(name)
+        assert tuple(declared) == plant.OUTPUTS, "outputs must be declared in the order of plant.OUTPUTS"
 
     def make_core(self, params):
         return plant.Plant(**params)
 
-    def do_step(self, current_time, step_size):
-        if not self.check_step(step_size):
-            return False
+    def compute_outputs(self):
+        return self.core().output_values()
+
+    def advance(self):
         self.core().step(self.torque_command_1, self.torque_command_2, self.disturbance_torque)
-        return True

@@ -17,27 +17,34 @@ class PositionController(TestbedSlave):
         self._input("position_command", "rad", "Antenna position command", display_unit="deg")
         self._input("encoder_position", "rad", "Encoder reading of the antenna position", display_unit="deg")
         both = ("position_command", "encoder_position")
-        sig = lambda i: (lambda: self.core().signals(self.position_command, self.encoder_position)[i])
         self._output("rate_command", "rad/s", "Rate command to the rate loop, after the limiters",
-                     sig(0), depends_on=both, display_unit="deg/s")
+                     depends_on=both, display_unit="deg/s")
         self._output("servo_error", "rad", "Preprocessed command minus encoder position",
-                     sig(1), depends_on=both, display_unit="deg")
+                     depends_on=both, display_unit="deg")
         self._output("feedforward_rate", "rad/s", "Filtered command rate before the gain k_ff",
-                     sig(2), depends_on=("position_command",), display_unit="deg/s")
+                     depends_on=("position_command",), display_unit="deg/s")
         self._output("preprocessed_command", "rad", "Command after the preprocessor (CPP)",
-                     sig(3), depends_on=("position_command",), display_unit="deg")
+                     depends_on=("position_command",), display_unit="deg")
+        self._sample = None       # the core's sample behind the outputs computed last
 
     def exit_initialization_mode(self):
         # the preprocessor starts where the antenna is: a command that differs from the
         # encoder reading at initialization is a step, shaped like any other
         super().exit_initialization_mode()
         self._core.reset(self.encoder_position)
+        self._values = None
 
     def make_core(self, params):
         return position.PositionController(**params)
 
-    def do_step(self, current_time, step_size):
-        if not self.check_step(step_size):
-            return False
-        self.core().advance(self.position_command, self.encoder_position)
-        return True
+    def compute_outputs(self):
+        self._sample = self.core().sample(self.position_command, self.encoder_position)
+        return self._sample[:4]
+
+    def advance(self):
+        core = self.core()
+        if self._values is not None:
+            # the outputs were read for the inputs as set: commit what they showed
+            core.commit(self.position_command, self._sample)
+        else:
+            core.advance(self.position_command, self.encoder_position)

@@ -17,14 +17,13 @@ class RateLoop(TestbedSlave):
         self._input("rate_feedback", "rad/s", "Measured rate (motor tachometer, antenna-referred)",
                     display_unit="deg/s")
         self._output("torque_command", "N.m", "Total motor torque command (motor side)",
-                     lambda: self.core().output(self.rate_command, self.rate_feedback),
                      depends_on=("rate_command", "rate_feedback"))
 
     def make_core(self, params):
         return rate_loop.RateLoop(**params)
 
-    def do_step(self, current_time, step_size):
-        if not self.check_step(step_size):
-            return False
+    def compute_outputs(self):
+        return (self.core().output(self.rate_command, self.rate_feedback),)
+
+    def advance(self):
         self.core().advance(self.rate_command, self.rate_feedback)
-        return True

@@ -1,0 +1,1 @@
+"""Benchmarks of the co-simulation (``testbed bench``)."""
