@@ -24,7 +24,7 @@ SLAVES = {
 def _staged_components(tmp):
     """A copy of components/ without caches and build-only files."""
     dest = Path(tmp) / "components"
-    shutil.copytree(HERE, dest, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "build.py", "README.md"))
+    shutil.copytree(HERE, dest, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "build.py", "linear.py", "README.md"))
     return dest
 
 

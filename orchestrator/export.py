@@ -16,7 +16,7 @@ import numpy as np
 
 from components.parameters import PARAMETERS, to_display
 
-VERSION = "0.1.0"
+from components import __version__ as VERSION
 
 
 class ExportError(ValueError):

@@ -10,6 +10,8 @@ No physics here. Two masters:
 * ``jacobi``: every FMU steps, then all outputs are exchanged, as libcosim and
   Ecos do. Each connection out of a feedthrough FMU then carries the value
   computed from the previous sample's inputs: one 5 ms delay per such FMU.
+  Before the first step the initial values pass once through the connections
+  in dependency order, as libcosim and Ecos do in initialization mode.
 
 A run that diverges (a non-finite value or a guarded output beyond its limit)
 stops with a message that names the variable, the time and the limit.
@@ -382,22 +384,34 @@ class Master:
             unit.fmu.exitInitializationMode()
 
         plan = self._plan(drives, profile)
-        row = plan["row"]
         exchange, advance = self._compile(plan)
-        rowview = np.frombuffer(row, dtype=float, count=len(self.columns))
+        rowview = np.frombuffer(plan["row"], dtype=float, count=len(self.columns))
+        if self.algorithm == "jacobi":
+            # as libcosim and Ecos, which iterate the exchange in initialization mode: the
+            # initial values pass through the feedthrough chain, in dependency order, once
+            # before the first step; from then on every exchange follows the steps
+            first = self._plan(drives, profile, algorithm="gauss-seidel")
+            first_exchange, _ = self._compile(first)
+            first_view = np.frombuffer(first["row"], dtype=float, count=len(self.columns))
+        else:
+            first_exchange, first_view = exchange, rowview
         data = np.empty((n + 1, len(self.columns)))
         time = np.arange(n + 1) * h
         guards = [(self.columns.index(k), k, lim) for k, lim in self.guards.items()]
         every = max(1, n // 50)
         inf = math.inf
+        first_exchange(0)
+        data[0] = first_view
+        self._check(data[0], 0.0, guards)
         for k in range(n + 1):
-            exchange(k)                             # inputs set and outputs read, into row
-            data[k] = rowview
-            if not rowview.dot(rowview) < inf:      # a NaN or an infinity somewhere (or an overflow)
-                self._check(data[k], k * h, guards)
-            for i, name, limit in guards:
-                if abs(row[i]) > limit:
+            if k:
+                exchange(k)                         # inputs set and outputs read, into the row
+                data[k] = rowview
+                if not rowview.dot(rowview) < inf:  # a NaN or an infinity somewhere (or an overflow)
                     self._check(data[k], k * h, guards)
+                for i, name, limit in guards:
+                    if abs(rowview[i]) > limit:
+                        self._check(data[k], k * h, guards)
             if k == n:
                 break
             advance(k * h)                          # every FMU steps from t = k h
@@ -457,7 +471,7 @@ class Master:
         exec(compile(source, "<master plan>", "exec"), namespace)
         return namespace["exchange"], namespace["advance"]
 
-    def _plan(self, drives, profile=None):
+    def _plan(self, drives, profile=None, algorithm=None):
         """The FMI calls of one communication point, with their buffers.
 
         Returns {"row": ctypes array of every recorded output, "ops": [(function, args,
@@ -494,7 +508,7 @@ class Master:
                 schedule.append(("write", u, writes[u]))
                 writes[u] = []
 
-        if self.algorithm == "jacobi":
+        if (algorithm or self.algorithm) == "jacobi":
             for u in names:
                 vrs, offset = reads[u]
                 if vrs:

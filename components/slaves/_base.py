@@ -20,6 +20,7 @@
 """
 
 import math
+import sys
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
@@ -31,7 +32,7 @@ from components import parameters
 from components.parameters import SAMPLE_TIME
 from components.units import DEG
 
-VERSION = "0.1.0"
+from components import __version__ as VERSION
 _STEP_TOLERANCE = 1e-9 * SAMPLE_TIME
 
 
@@ -79,7 +80,7 @@ class TestbedSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.modelName = type(self).__name__
-        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=SAMPLE_TIME)
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=5.0, step_size=SAMPLE_TIME)
         self._meta = {}          # variable name -> (unit, display_unit, min, max)
         self._deps = {}          # output name -> list of input names it depends on
         self._core = None
@@ -221,6 +222,9 @@ class TestbedSlave(Fmi2Slave):
             msg = (f"{self.modelName}: communication step {step_size!r} s refused; this FMU is sampled "
                    f"at {SAMPLE_TIME} s and accepts only that step")
             self.log(msg, Fmi2Status.error)
+            # pythonfmu forwards a log message only when the host turned logging on: say it on
+            # stderr too, so that a host that did not (libcosim) still shows why
+            sys.stderr.write(msg + "\n")
             return False  # pythonfmu 0.7 reports a False do_step as fmi2Discard
         return True
 

@@ -1,9 +1,7 @@
 """Helpers for running the system in masters this project did not write.
 
 * ``orchestrator_run``: the orchestrator's own Jacobi (or Gauss-Seidel) master on a
-  step scenario, optionally started from consistent initial inputs (what libcosim
-  and Ecos do: they propagate the initial values through the feedthrough chain
-  before the first step; see docs/INTEROP.md);
+  step scenario;
 * ``libcosim_run``: libcosim (PyPI libcosimpy) from the SSP package or from the OSP
   system structure file, recorded with a time-series observer;
 * ``ecos_cli``: the ecos command-line simulator of PyPI's ecospy, a C++ host with
@@ -51,25 +49,10 @@ def step_input(name):
     return s.stop_time, u, float(u[0])
 
 
-def consistent_initial_inputs(ssp, name, params):
-    """The connected inputs as a master that propagates the initial values sets them.
-
-    They are the values the dependency-ordered (Gauss-Seidel) master exchanges at t = 0.
-    """
-    _, u, _ = step_input(name)
-    with Master(ssp, params) as m:
-        r0 = m.run(H, {"position_command": u[:2]})
-    return {(b, bc): float(r0[f"{a}.{ac}"][0]) for a, ac, b, bc in CONNECTIONS}
-
-
-def orchestrator_run(ssp, name, params, algorithm="jacobi", consistent_start=False):
+def orchestrator_run(ssp, name, params, algorithm="jacobi"):
     """The orchestrator's run of a step scenario: {"time", "Plant.encoder_position", ...} (SI)."""
     stop, u, _ = step_input(name)
-    start = consistent_initial_inputs(ssp, name, params) if consistent_start else {}
     with Master(ssp, params, algorithm=algorithm) as m:
-        for (comp, var), value in start.items():
-            unit = m.units[comp]
-            unit.fmu.setReal([unit.var(var, ("input",)).valueReference], [value])
         res = m.run(stop, {"position_command": u})
     out = {"time": res.time}
     for col in res.columns:

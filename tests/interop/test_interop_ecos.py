@@ -40,7 +40,7 @@ def test_ecos_command_line_run_equals_the_jacobi_master_digit_for_digit(ssp, tmp
     assert header[:2] == ["iterations", "time"]
     n = int(round(stop / H))
     assert len(rows) == n + 1 and rows[-1][0] == str(n)
-    ours = orchestrator_run(ssp, name, jacobi_stable(), consistent_start=True)
+    ours = orchestrator_run(ssp, name, jacobi_stable())
     for comp, var in variables:
         col = header.index(f"{comp}::{var}[REAL]")
         theirs = [r[col] for r in rows]
@@ -107,19 +107,6 @@ def test_the_ecos_engine_in_process_equals_the_jacobi_master(ssp, tmp_path, name
         sim.terminate()
     finally:
         sim.free()
-    ours = orchestrator_run(ssp, name, jacobi_stable(), consistent_start=True)
+    ours = orchestrator_run(ssp, name, jacobi_stable())
     for v in POSITIONS:
         assert max_diff_deg(rec[v], ours[f"Plant.{v}"]) <= TOL_DEG, v
-
-
-@pytest.mark.xfail(strict=True, reason="orchestrator/master.py's Jacobi mode exchanges once from the start values "
-                   "at t = 0, where Ecos propagates the initial values first (docs/INTEROP.md, 'The Jacobi start')")
-def test_ecos_command_line_run_equals_the_orchestrators_jacobi_mode(ssp, tmp_path):
-    exe = ecos_binary(tmp_path)
-    pkg = step_package(ssp, "small-step", tmp_path)
-    stop, _, _ = step_input("small-step")
-    rc, header, rows, log = ecos_cli(exe, pkg, stop, tmp_path, [("Plant", "antenna_position")], "jacobi-stable")
-    assert rc == 0, log
-    ours = orchestrator_run(ssp, "small-step", jacobi_stable())
-    col = header.index("Plant::antenna_position[REAL]")
-    assert [r[col] for r in rows] == [f"{x:f}" for x in ours["Plant.antenna_position"]]

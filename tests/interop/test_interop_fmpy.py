@@ -114,15 +114,13 @@ def test_backlash_alone_equals_its_core(fmus_dir):
     assert np.ptp(res["countertorque"]) > 0  # mode 2: the countertorque follows the load
 
 
-@pytest.mark.xfail(strict=True, reason="fmpy.simulate_fmu with no arguments runs the 10 s default experiment "
-                   "with a 10 ms output interval (it doubles the 5 ms step while there are more than 1000 "
-                   "points); the FMU refuses that step with fmi2Discard and fmpy ends the run at t = 0 without "
-                   "an error. A default experiment of at most 5 s would make the first try work (docs/INTEROP.md)")
 @pytest.mark.parametrize("name", COMPONENTS)
 def test_simulate_fmu_with_no_arguments_runs_the_default_experiment(fmus_dir, name):
     md = read_model_description(str(fmus_dir / f"{name}.fmu"))
-    res = simulate_fmu(str(fmus_dir / f"{name}.fmu"))
-    assert res["time"][-1] == pytest.approx(md.defaultExperiment.stopTime)
+    res = simulate_fmu(str(fmus_dir / f"{name}.fmu"))  # the 5 s default experiment at the 5 ms step
+    assert float(md.defaultExperiment.stepSize) == 0.005
+    assert res["time"][-1] == pytest.approx(float(md.defaultExperiment.stopTime))
+    assert len(res) == 1001
 
 
 def test_the_refused_step_is_a_discard_with_the_reason_in_the_log(fmus_dir):

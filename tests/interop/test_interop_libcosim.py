@@ -3,10 +3,8 @@
 libcosim's fixed-step algorithm is Jacobi only, so the runs use the Jacobi-stable
 parameter set (components.parameters.JACOBI_STABLE). libcosim propagates the
 initial values through the feedthrough chain before the first step (N iterations
-in initialization mode); the orchestrator's Jacobi mode exchanges once, from the
-start values. The first comparison is therefore against the orchestrator's Jacobi
-mode started from the consistent initial inputs, which is exact; the second, against
-the Jacobi mode as it is, waits for the master change in docs/INTEROP.md.
+in initialization mode); the orchestrator's Jacobi mode makes the same start with
+one exchange in dependency order (docs/INTEROP.md, "The Jacobi start").
 """
 
 import zipfile
@@ -36,10 +34,10 @@ def libcosim_step(source, name, params, osp_config=False):
 
 
 @pytest.mark.parametrize("name", ["small-step", "large-step"])
-def test_libcosim_from_the_ssp_equals_the_jacobi_master_from_consistent_inputs(ssp, name):
+def test_libcosim_from_the_ssp_equals_the_orchestrators_jacobi_mode(ssp, name):
     params = jacobi_stable()
     cosim = libcosim_step(ssp, name, params)
-    ours = orchestrator_run(ssp, name, params, consistent_start=True)
+    ours = orchestrator_run(ssp, name, params)
     assert np.allclose(cosim["time"], ours["time"], rtol=0, atol=1e-12)
     for var in POSITIONS:
         col = f"Plant.{var}"
@@ -52,26 +50,13 @@ def test_libcosim_from_the_ssp_equals_the_jacobi_master_from_consistent_inputs(s
         assert np.array_equal(cosim[col][1:], ours[col][1:]), col
 
 
-@pytest.mark.xfail(strict=True, reason="orchestrator/master.py's Jacobi mode exchanges once from the start values "
-                   "at t = 0, where libcosim and Ecos propagate the initial values first: 1.4e-6 deg after "
-                   "the first step, up to 1.0e-4 deg (small step) and 5.3e-4 deg (large step) later; the "
-                   "change needed is in docs/INTEROP.md")
-@pytest.mark.parametrize("name", ["small-step", "large-step"])
-def test_libcosim_from_the_ssp_equals_the_orchestrators_jacobi_mode(ssp, name):
-    params = jacobi_stable()
-    cosim = libcosim_step(ssp, name, params)
-    ours = orchestrator_run(ssp, name, params)
-    for var in POSITIONS:
-        assert max_diff_deg(cosim[f"Plant.{var}"], ours[f"Plant.{var}"]) <= TOL_DEG
-
-
 def test_libcosim_from_the_osp_system_structure_file(ssp, tmp_path):
     """The package's resources/OspSystemStructure.xml loads in libcosim and gives the same run."""
     with zipfile.ZipFile(ssp) as z:
         z.extractall(tmp_path)
     params = jacobi_stable()
     osp = libcosim_step(tmp_path / OSP_CONFIG, "small-step", params, osp_config=True)
-    ours = orchestrator_run(ssp, "small-step", params, consistent_start=True)
+    ours = orchestrator_run(ssp, "small-step", params)
     for var in POSITIONS:
         assert max_diff_deg(osp[f"Plant.{var}"], ours[f"Plant.{var}"]) <= TOL_DEG
 
@@ -82,7 +67,7 @@ def test_libcosim_takes_parameters_and_the_command_from_the_package(ssp, tmp_pat
     derived = derive_ssp(ssp, tmp_path / "small-step.ssp", jacobi_stable(), name="jacobi-stable",
                          start_values={"PositionController": {"position_command": command}})
     out, _ = libcosim_run(derived, stop, observe=[("Plant", v) for v in POSITIONS])
-    ours = orchestrator_run(ssp, "small-step", jacobi_stable(), consistent_start=True)
+    ours = orchestrator_run(ssp, "small-step", jacobi_stable())
     for var in POSITIONS:
         assert max_diff_deg(out[f"Plant.{var}"], ours[f"Plant.{var}"]) <= TOL_DEG
 
@@ -107,7 +92,7 @@ def test_two_executions_in_one_process_stay_independent(ssp):
     a = libcosim_step(ssp, "small-step", {"RateLoop": {"k_rate": 0.3}})
     b = libcosim_step(ssp, "small-step", {"RateLoop": {"k_rate": 0.5}})
     a_again = libcosim_step(ssp, "small-step", {"RateLoop": {"k_rate": 0.3}})
-    ref_b = orchestrator_run(ssp, "small-step", {"RateLoop": {"k_rate": 0.5}}, consistent_start=True)
+    ref_b = orchestrator_run(ssp, "small-step", {"RateLoop": {"k_rate": 0.5}})
     assert np.array_equal(a["Plant.antenna_position"], a_again["Plant.antenna_position"])
     assert max_diff_deg(b["Plant.antenna_position"], ref_b["Plant.antenna_position"]) <= TOL_DEG
     assert max_diff_deg(a["Plant.antenna_position"], b["Plant.antenna_position"]) > 1e-6
