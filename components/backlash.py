@@ -13,7 +13,7 @@ the load ``theta`` is each drive's share ``(T/2) / T_max * 100``.
 
 import math
 
-from .parameters import SAMPLE_TIME, defaults
+from .parameters import SAMPLE_TIME, with_defaults
 
 
 def motor_loads(theta, theta_1, theta_2, delta_tau):
@@ -56,11 +56,7 @@ def filter_coefficients(corner, dt=SAMPLE_TIME):
 
 class Backlash:
     def __init__(self, **params):
-        p = defaults("Backlash")
-        unknown = set(params) - set(p)
-        if unknown:
-            raise ValueError(f"unknown Backlash parameter(s) {sorted(unknown)}; allowed: {', '.join(p)}")
-        p.update(params)
+        p = with_defaults("Backlash", params)
         if p["mode"] not in (1, 2) or isinstance(p["mode"], bool):
             raise ValueError(f"Backlash mode {p['mode']!r} is not allowed; allowed: 1 (constant), 2 (load-dependent)")
         if p["theta_2"] <= p["theta_1"]:

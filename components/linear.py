@@ -145,6 +145,19 @@ def rate_loop_ss(params=None):
     return a, b, c, np.zeros((1, 1)), plant.dt
 
 
+def _controller_states(a, b, n, idx, cy, af, dt):
+    """PositionController states in rows ``idx`` = (I, ff, r_prev) of (a, b), advanced with r[k], y[k]:
+    ``I+ = I + dt (r - y)``, ``ff+ = a ff + (1 - a)(r - r_prev)/dt``, ``r_prev+ = r``."""
+    iI, iF, iR = idx
+    a[iI, :n] = -dt * cy
+    a[iI, iI] = 1.0
+    b[iI] = dt
+    a[iF, iF] = af
+    a[iF, iR] = -(1.0 - af) / dt
+    b[iF] = (1.0 - af) / dt
+    b[iR] = 1.0
+
+
 def position_loop_ss(params=None):
     """Position loop: position_command (rad) -> antenna_position (rad).
 
@@ -182,13 +195,7 @@ def position_loop_ss(params=None):
     a[:n, :n] = phi
     a[:n] += np.outer(gamma, t_x)
     b[:n] = gamma * t_r
-    a[iI, :n] = -dt * cy
-    a[iI, iI] = 1.0
-    b[iI] = dt
-    a[iF, iF] = af
-    a[iF, iR] = -(1.0 - af) / dt
-    b[iF] = (1.0 - af) / dt
-    b[iR] = 1.0
+    _controller_states(a, b, n, (iI, iF, iR), cy, af, dt)
     c = np.zeros((1, m))
     c[0, TA] = 1.0
     return a, b[:, None], c, np.zeros((1, 1)), dt
@@ -331,13 +338,7 @@ def jacobi_position_loop_ss(k_rate=None, params=None, pc_output="fmu"):
     a[:n, iTo] = gamma
     a[iTo, iT] = 1.0
     # PositionController state, advanced with the inputs of this sample (r[k], y[k])
-    a[iI, :n] = -dt * cy
-    a[iI, iI] = 1.0
-    b[iI] = dt
-    a[iF, iF] = af
-    a[iF, iR] = -(1.0 - af) / dt
-    b[iF] = (1.0 - af) / dt
-    b[iR] = 1.0
+    _controller_states(a, b, n, (iI, iF, iR), cy, af, dt)
     # the rate command read at this sample, as a row over the state (and r)
     u_row = np.zeros(m)
     if pc_output == "fmu":

@@ -160,6 +160,20 @@ def defaults(component):
     return {name: p.value for name, p in table(component).items()}
 
 
+def with_defaults(component, overrides):
+    """The component's default values (SI) with ``overrides`` applied.
+
+    Raises ParameterError naming unknown parameters and the allowed ones.
+    """
+    values = defaults(component)
+    unknown = set(overrides) - set(values)
+    if unknown:
+        raise ParameterError(
+            f"unknown {component} parameter(s) {sorted(unknown)}; allowed: {', '.join(values)}")
+    values.update(overrides)
+    return values
+
+
 def table(component):
     """The parameter entries of one component, by name."""
     try:

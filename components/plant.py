@@ -20,7 +20,7 @@ inside the step shows a mesh opening or closing, the step is redone in
 import math
 
 from ._linalg import zoh
-from .parameters import SAMPLE_TIME, defaults
+from .parameters import SAMPLE_TIME, with_defaults
 
 N_STATE = 10
 I1, I2, TM1, TM2, WM1, WM2, TA, WA, Q1, Q2 = range(N_STATE)
@@ -67,11 +67,7 @@ class Plant:
     """
 
     def __init__(self, **params):
-        p = defaults("Plant")
-        unknown = set(params) - set(p)
-        if unknown:
-            raise ValueError(f"unknown Plant parameter(s) {sorted(unknown)}; allowed: {', '.join(p)}")
-        p.update(params)
+        p = with_defaults("Plant", params)
         self.p = p
         self.dt = SAMPLE_TIME
         self._cache = _shared_cache(p)

@@ -26,7 +26,7 @@ the rate limit ``v_max`` and the acceleration limit ``a_max`` on the sum.
 
 import math
 
-from .parameters import SAMPLE_TIME, defaults
+from .parameters import SAMPLE_TIME, with_defaults
 
 
 def clamp(x, limit):
@@ -69,12 +69,7 @@ class CommandPreprocessor:
 
 class PositionController:
     def __init__(self, **params):
-        p = defaults("PositionController")
-        unknown = set(params) - set(p)
-        if unknown:
-            raise ValueError(
-                f"unknown PositionController parameter(s) {sorted(unknown)}; allowed: {', '.join(p)}")
-        p.update(params)
+        p = with_defaults("PositionController", params)
         self.p = p
         self.dt = SAMPLE_TIME
         self.cpp = CommandPreprocessor(p["v_max"], p["a_max"], p["e_o"], p["k_o"], p["k_v"], self.dt)

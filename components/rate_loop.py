@@ -10,16 +10,12 @@ plant (the amplifier). The controller has no state: its output acts in the
 same sample as its inputs (direct feedthrough).
 """
 
-from .parameters import defaults
+from .parameters import with_defaults
 
 
 class RateLoop:
     def __init__(self, **params):
-        p = defaults("RateLoop")
-        unknown = set(params) - set(p)
-        if unknown:
-            raise ValueError(f"unknown RateLoop parameter(s) {sorted(unknown)}; allowed: {', '.join(p)}")
-        p.update(params)
+        p = with_defaults("RateLoop", params)
         self.p = p
         self.gain = p["k_rate"] * p["k_rp"]
 
