@@ -842,10 +842,15 @@ def _progress(quiet):
     if quiet:
         return None
     t0 = time.perf_counter()
+    tty = sys.stderr.isatty()
 
     def show(done, total, failed):
         extra = f", {failed} failed" if failed else ""
-        sys.stderr.write(f"\rsweep: {done}/{total} runs{extra}, {time.perf_counter() - t0:.1f} s ")
+        text = f"sweep: {done}/{total} runs{extra}, {time.perf_counter() - t0:.1f} s"
+        if tty:
+            sys.stderr.write(f"\r{text} ")
+        elif done == total or done % max(1, total // 10) == 0:
+            sys.stderr.write(text + "\n")   # a line per tenth when the output is a log
         sys.stderr.flush()
     return show
 
