@@ -11,7 +11,7 @@ the edges (deg, deg/s); FMUs carry it as a DisplayUnit.
     python -m components.parameters --markdown   # the table for docs/PARAMETERS.md
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 import sys
 
@@ -233,6 +233,9 @@ TABLE3 = [
     ("steady_state_error_100", "Steady-state servo error, 100 mdeg/s rate offset", "mdeg", 0.0),
 ]
 """Table 3 and the captions of Figs. 11-12: what the project reproduces."""
+
+PAPER = {key: value for key, _, _, value in TABLE3}
+"""The paper's figures by key, e.g. ``PAPER["rate_loop_bandwidth"]`` = 70 Hz."""
 
 JACOBI_STABLE = {"RateLoop.k_rate": 0.3}
 """A parameter set under which the loop is stable with Jacobi coupling (see docs/COUPLING.md)."""

@@ -5,6 +5,7 @@ import math
 import numpy as np
 
 from components import parameters
+from components.parameters import PAPER
 from components.units import DEG
 
 PAPER_CAPTIONS = {
@@ -44,7 +45,8 @@ def plots(out, results, rate, position, bw, amp):
     a.semilogx(fine, _db(lin_fine), "-", color="C0", label="linearized sampled loop")
     a.semilogx(f, _db(g), "o", color="C1", ms=4, label="co-simulated FMUs (0.01 deg/s sine)")
     a.axhline(-3, color="0.6", ls=":", lw=1)
-    a.axvline(70, color="C3", ls="--", lw=1, label="paper: 70 Hz")
+    a.axvline(PAPER["rate_loop_bandwidth"], color="C3", ls="--", lw=1,
+              label=f"paper: {PAPER['rate_loop_bandwidth']:g} Hz")
     a.axvline(bw["rate"][0], color="C1", ls=":", lw=1, label=f"measured: {bw['rate'][0]:.1f} Hz")
     a.set_ylabel("magnitude, dB")
     a.set_title("Fig. 11: rate loop, RateLoop.rate_command to Plant.antenna_rate")
@@ -70,9 +72,10 @@ def plots(out, results, rate, position, bw, amp):
     a.semilogx(f, _db(ff), "o", color="C1", ms=4, label="co-simulated, with feedforward")
     a.semilogx(f, _db(noff), "s", color="C4", ms=4, label="co-simulated, without feedforward")
     a.axhline(-3, color="0.6", ls=":", lw=1)
-    for x, lab in ((16, "paper: 16 Hz"), (1.6, "paper: 1.6 Hz")):
+    for key in ("position_loop_bandwidth_ff", "position_loop_bandwidth_noff"):
+        x = PAPER[key]
         a.axvline(x, color="C3", ls="--", lw=1)
-        a.text(x * 1.05, 1.5, lab, color="C3", fontsize=8)
+        a.text(x * 1.05, 1.5, f"paper: {x:g} Hz", color="C3", fontsize=8)
     a.set_ylim(-45, 5)
     a.set_ylabel("magnitude, dB")
     a.set_title("Fig. 12: position loop, position_command to Plant.antenna_position (1e-6 deg sine)")
@@ -165,7 +168,8 @@ def plots(out, results, rate, position, bw, amp):
     for enc, marker in (("ideal encoder", "o-"), ("encoder", "s--")):
         d = pos[pos.encoder == enc]
         a.semilogx(d.amplitude, d.bandwidth_hz, marker, label=enc)
-    a.axhline(16, color="C3", ls="--", lw=1, label="paper: 16 Hz")
+    a.axhline(PAPER["position_loop_bandwidth_ff"], color="C3", ls="--", lw=1,
+              label=f"paper: {PAPER['position_loop_bandwidth_ff']:g} Hz")
     a.set_xlabel("sine amplitude, deg")
     a.set_ylabel("bandwidth, Hz")
     a.set_title("position loop with feedforward: measured bandwidth")
@@ -173,7 +177,8 @@ def plots(out, results, rate, position, bw, amp):
     a.grid(alpha=0.3, which="both")
     d = amp[amp.loop == "rate loop"]
     b.semilogx(d.amplitude, d.bandwidth_hz, "o-")
-    b.axhline(70, color="C3", ls="--", lw=1, label="paper: 70 Hz")
+    b.axhline(PAPER["rate_loop_bandwidth"], color="C3", ls="--", lw=1,
+              label=f"paper: {PAPER['rate_loop_bandwidth']:g} Hz")
     b.set_xlabel("sine amplitude, deg/s")
     b.set_ylabel("bandwidth, Hz")
     b.set_title("rate loop: measured bandwidth")
@@ -281,7 +286,8 @@ def write(out, rows, bw, small_ideal, small_enc, large, sse, amp, sens, rate, po
         "Without feedforward the figure follows from Table 2 alone: the PI loop closed over an ideal",
         f"rate loop is (k_p s + k_i)/(s^2 + k_p s + k_i), whose -3 dB point is {pi_bw:.3g} Hz; the sampled",
         f"rate loop adds a little phase and lifts it to {bw['noff'][0]:.3g} Hz, "
-        f"{100 * (1 - bw['noff'][0] / 1.6):.0f} % below the paper's 1.6 Hz.",
+        f"{100 * (1 - bw['noff'][0] / PAPER['position_loop_bandwidth_noff']):.0f} % below the paper's "
+        f"{PAPER['position_loop_bandwidth_noff']:g} Hz.",
         "With an unfiltered feedforward of the command's backward difference the bandwidth is",
         f"{no_filter_bw:.3g} Hz (sensitivity row `tau_ff = 0`), near the rate loop's; the paper's 16 Hz needs",
         "the feedforward rate to be low-pass filtered, and the filter's time constant `tau_ff` is",

@@ -11,8 +11,6 @@ Files written into the results folder are listed in ``FILES``; nothing that
 exists is overwritten unless ``--force`` is given.
 """
 
-from dataclasses import dataclass
-import math
 import sys
 import time as _time
 from pathlib import Path
@@ -22,7 +20,7 @@ import numpy as np
 from components import parameters
 from components.parameters import SAMPLE_TIME, TABLE3
 from components.units import DEG
-from orchestrator import analysis, export, scenarios
+from orchestrator import analysis, export, frequency, scenarios
 from orchestrator.master import Master
 
 H = SAMPLE_TIME
@@ -60,19 +58,6 @@ class Progress:
 
 
 # ------------------------------------------------------------------ frequency responses
-def _duration(f, discard, periods, minimum):
-    keep = max(minimum, periods / f)
-    return round((discard + keep) / H) * H
-
-
-@dataclass
-class Sweep:
-    freqs: np.ndarray
-    gains: np.ndarray       # complex, output/input
-    amplitude: float        # SI
-    label: str
-
-
 def measure_response(ssp, loop, freqs, amplitude, params=None, progress=None):
     """Co-simulated frequency response of the rate loop or the position loop.
 
@@ -83,20 +68,11 @@ def measure_response(ssp, loop, freqs, amplitude, params=None, progress=None):
     constant), the gain fitted over whole periods after it.
     """
     rate = loop == "rate"
-    discard = 0.5 if rate else 5.0
-    gains = []
     disconnect = (scenarios.RATE_OPEN,) if rate else ()
     with Master(ssp, params or {}, disconnect=disconnect) as m:
-        for i, f in enumerate(freqs):
-            stop = _duration(f, discard, 10 if rate else 4, 1.0 if rate else 2.0)
-            s = scenarios.sine(f, amplitude, stop, rate_loop=rate)
-            t, u = s.samples()
-            res = m.run(stop, {s.input: u})
-            y = res["Plant.antenna_rate" if rate else "Plant.antenna_position"]
-            gains.append(analysis.sine_gain(res.time, u, y, f, discard=discard))
-            if progress:
-                progress(i + 1, len(freqs), f)
-    return np.array(gains)
+        return frequency.sine_response(m, loop, freqs, amplitude, discard=0.5 if rate else 5.0,
+                                       periods=10 if rate else 4, minimum=1.0 if rate else 2.0,
+                                       progress=progress)
 
 
 def bandwidth(freqs, gains, loop):
@@ -280,25 +256,27 @@ def reproduce(ssp, out_dir, force=False, quiet=False):
                       analysis.steady_state_error(res.time, enc_err, 2.0),
                       analysis.peak_abs(true_err))
 
-    rows = [
-        ("Rate-loop bandwidth", "Hz", 70.0, bw["rate"][0],
+    measured = [
+        (bw["rate"][0],
          f"co-simulated sine sweep, RateLoop.rate_command to Plant.antenna_rate, {RATE_AMPLITUDE / DEG:g} deg/s, "
          f"-3 dB; linear model {bw['rate'][1]:.4g} Hz"),
-        ("Position-loop bandwidth with feedforward", "Hz", 16.0, bw["ff"][0],
+        (bw["ff"][0],
          f"co-simulated sine sweep, position_command to Plant.antenna_position, {POSITION_AMPLITUDE / DEG:g} deg, "
          f"ideal encoder, -3 dB from DC; linear model {bw['ff'][1]:.4g} Hz"),
-        ("Position-loop bandwidth without feedforward", "Hz", 1.6, bw["noff"][0],
+        (bw["noff"][0],
          f"as above with k_ff = 0; linear model {bw['noff'][1]:.4g} Hz"),
-        ("Position-loop settling time, 20-mdeg step", "s", 0.7, small_ideal["settling_2pct"],
+        (small_ideal["settling_2pct"],
          "co-simulated, true position within 2 % of the step for good, ideal encoder; "
          f"{small_enc['settling_count']:.3g} s to within one encoder count with the 0.0025 deg encoder"),
-        ("Steady-state servo error, 5 mdeg/s rate offset", "mdeg", 0.0, sse["rate-offset-5-ideal"][0].max_abs,
+        (sse["rate-offset-5-ideal"][0].max_abs,
          "co-simulated, max |command - true position| over the last 2 s of 10 s, ideal encoder; "
          f"with the encoder: max |command - encoder| {sse['rate-offset-5'][1].max_abs:.3g} mdeg"),
-        ("Steady-state servo error, 100 mdeg/s rate offset", "mdeg", 0.0, sse["rate-offset-100-ideal"][0].max_abs,
+        (sse["rate-offset-100-ideal"][0].max_abs,
          "as above; with the encoder: max |command - encoder| "
          f"{sse['rate-offset-100'][1].max_abs:.3g} mdeg"),
     ]
+    # quantity, unit and the paper's value from the one table (components.parameters.TABLE3)
+    rows = [(q, unit, paper, model, method) for (_, q, unit, paper), (model, method) in zip(TABLE3, measured)]
     import pandas as pd
     pd.DataFrame(rows, columns=["quantity", "unit", "paper", "model", "method"]).to_csv(
         out / "table3.csv", index=False, float_format="%.6g")

@@ -78,6 +78,7 @@ from components import parameters
 from components.parameters import SAMPLE_TIME, to_display
 from components.units import DEG
 from orchestrator import analysis, export, scenarios
+from orchestrator.frequency import sine_response
 from orchestrator.cli import CliError, guards_for, parse_sets
 
 H = SAMPLE_TIME
@@ -478,22 +479,10 @@ def time_metrics(result, u, plan):
     return metrics
 
 
-def _duration(f, discard, periods):
-    keep = max(1.0, periods / f)
-    return round((discard + keep) / H) * H
-
-
 def frequency_response(m, plan):
-    rate = plan["loop"] == "rate"
-    gains = []
-    for f in plan["freqs"]:
-        stop = _duration(f, plan["discard"], plan["periods"])
-        s = scenarios.sine(f, plan["amplitude"], stop, rate_loop=rate)
-        t, u = s.samples()
-        res = m.run(stop, {s.input: u})
-        y = res["Plant.antenna_rate" if rate else "Plant.antenna_position"]
-        gains.append(analysis.sine_gain(res.time, u, y, f, discard=plan["discard"]))
-    return plan["freqs"], gains
+    gains = sine_response(m, plan["loop"], plan["freqs"], plan["amplitude"], discard=plan["discard"],
+                          periods=plan["periods"], minimum=1.0)
+    return plan["freqs"], list(gains)
 
 
 # ------------------------------------------------------------------ the sweep (on the client)

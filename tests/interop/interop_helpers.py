@@ -11,7 +11,6 @@ Each helper fails with a message naming what is missing; none skips.
 """
 
 import ctypes
-import os
 import shutil
 import subprocess
 import sys
@@ -25,7 +24,6 @@ from components.parameters import JACOBI_STABLE, SAMPLE_TIME
 from components.units import DEG
 from orchestrator import scenarios
 from orchestrator.master import Master
-from orchestrator.system import CONNECTIONS
 
 H = SAMPLE_TIME
 POSITIONS = ("encoder_position", "antenna_position")

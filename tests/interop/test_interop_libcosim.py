@@ -12,7 +12,6 @@ import zipfile
 import numpy as np
 import pytest
 
-from components.units import DEG
 from interop_helpers import (H, POSITIONS, TOL_DEG, jacobi_stable, libcosim_run, max_diff_deg, orchestrator_run,
                              step_input)
 from orchestrator.system import OSP_CONFIG, derive_ssp

@@ -1,0 +1,36 @@
+"""Frequency responses measured by co-simulation: one sine run per frequency on a loaded master."""
+
+import numpy as np
+
+from components.parameters import SAMPLE_TIME
+from orchestrator import analysis, scenarios
+
+H = SAMPLE_TIME
+
+
+def duration(f, discard, periods, minimum):
+    """Run length (s, whole steps): the discarded transient, then ``periods`` periods or ``minimum`` s."""
+    keep = max(minimum, periods / f)
+    return round((discard + keep) / H) * H
+
+
+def sine_response(master, loop, freqs, amplitude, discard, periods, minimum, progress=None):
+    """Complex gains at ``freqs`` (Hz) of the rate loop or the position loop on ``master``.
+
+    ``loop`` "rate": RateLoop.rate_command -> Plant.antenna_rate (the master must have the
+    PositionController -> RateLoop connection removed); "position": position_command ->
+    Plant.antenna_position. Each frequency is one run of a sine of ``amplitude`` (SI); the
+    gain is fitted over whole periods after ``discard`` seconds.
+    """
+    rate = loop == "rate"
+    gains = []
+    for i, f in enumerate(freqs):
+        stop = duration(f, discard, periods, minimum)
+        s = scenarios.sine(f, amplitude, stop, rate_loop=rate)
+        t, u = s.samples()
+        res = master.run(stop, {s.input: u})
+        y = res["Plant.antenna_rate" if rate else "Plant.antenna_position"]
+        gains.append(analysis.sine_gain(res.time, u, y, f, discard=discard))
+        if progress:
+            progress(i + 1, len(freqs), f)
+    return np.array(gains)
