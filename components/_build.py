@@ -12,5 +12,8 @@ MODEL = None
 BUILD = "checkout"
 """The build hash; "checkout" for the sources themselves."""
 
+GUID = None
+"""The FMU's GUID, as its modelDescription.xml gives it; None in the checkout."""
+
 START_VALUES = {}
 """{parameter name: SI value}: start values that differ from components.parameters."""

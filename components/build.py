@@ -10,26 +10,24 @@ model's core, its slave class, and the part of pythonfmu the slave runs on
 All imports inside the package are relative, so an FMU never runs a host's module of a
 common name (``components``, ``pythonfmu``), another of the four FMUs' code, or another
 build's: two builds that differ in anything have different package names. The entry
-module pythonfmu's binary imports (``resources/<package>_fmu.py``, named in
+module the FMU's binary runs (``resources/<package>_fmu.py``, named in
 ``resources/slavemodule.txt``) imports the slave class from that package.
 
 The GUID is derived from the same hash: a rebuild from the same sources gives the same
 GUID, any change a new one.
 
-The binary (``binaries/linux64/<model>.so``) is ``components/native/fmu_binary.c``,
-compiled here with the machine's C compiler, in front of pythonfmu's own binary
-(``binaries/linux64/pythonfmu-export.so``): it finds libpython by itself in hosts
-without Python and turns the errors the slaves log into fmi2Error statuses. Without a
-compiler the FMU carries pythonfmu's binary alone; the build then says what such an
-FMU needs. An FMU binds to the Python that built it (``python_binding()``) in hosts
-without Python of their own, and runs in the host's interpreter in a Python host.
+The binaries (``binaries/linux64/<model>.so``, ``binaries/win64/<model>.dll``) are
+``components/native/fmu_binary.c``, cross-built here by the zig toolchain of the PyPI
+package ``ziglang`` (``TARGETS``): the same bytes whatever machine builds them, for glibc
+2.17 and newer and for Windows x86-64. They run the slave through the Python C API of any
+CPython 3.9 or newer, the host's in a Python host, and elsewhere one they find
+(docs/INTEROP.md); ``resources/python.txt`` names the Python that built the FMU, one of
+the places they look.
 """
 
 import hashlib
 import json
-import os
 import re
-import shutil
 import subprocess
 import sys
 import sysconfig
@@ -85,7 +83,7 @@ def _package():
     The package is imported under its build name, shared by every instance of this build
     in the process; a copy whose files differ from the build's (edited inside the FMU)
     is imported under a name of its own, so that each FMU runs the code it carries.
-    pythonfmu puts the FMU's resources folder first on sys.path just before it runs this
+    The FMU's binary puts the FMU's resources folder first on sys.path while it runs this
     file, at every instantiation.
     \"\"\"
     resources = next(r for r in (sys.path[0], os.path.dirname(os.path.abspath(__file__)))
@@ -107,9 +105,7 @@ def _package():
 
 
 def _unloadable(name, err):
-    \"\"\"A slave class whose instantiation fails with the reason the FMU's code cannot be imported
-    (pythonfmu reports an exception raised here to the host; one raised while it runs this
-    file is lost).\"\"\"
+    \"\"\"A slave class whose instantiation fails with the reason the FMU's code cannot be imported.\"\"\"
     reason = f"the code of this FMU cannot be imported: {{type(err).__name__}}: {{err}}"
     try:
         base = importlib.import_module(name + ".slaves._pythonfmu").Fmi2Slave
@@ -145,14 +141,6 @@ except Exception as _err:
     {model} = _unloadable(locals().get("_name", PACKAGE), _err)
 globals()[{model!r}] = {model}
 
-
-# pythonfmu 0.7's binary runs this file once more at every fmi2Instantiate, to find the
-# slave class, and then releases a reference to this module's namespace that it never
-# took. Each run takes one here, so the namespace lives as long as the module: without
-# this, the namespace is freed after the first instantiation of a module with no
-# functions of its own (the second fails), or after some 80 of one with a few (the
-# host then crashes, "corrupted double-linked list").
-globals().setdefault("_references_released_by_pythonfmu", []).append(globals())
 '''
 """The entry module of an FMU (``resources/<package>_fmu.py``, named in slavemodule.txt)."""
 
@@ -169,21 +157,19 @@ class Build:
 
     fmus: dict
     notes: list = field(default_factory=list)
-    native: bool = True        # the FMUs carry this project's binary (components/native)
 
 
 def python_binding():
-    """(path, soname) of the shared libpython an FMU built here loads in a host without Python.
+    """The path of the shared libpython of the running Python, or None (built without --enable-shared).
 
-    The path is that of the running Python (its LIBDIR); None when this Python has no
-    shared library (built without --enable-shared), when only the soname is known.
-    """
+    A build records it in ``resources/python.txt``: the binary tries it third (after the Python of
+    the host process and ``TESTBED_PYTHON``), before it looks on the PATH and the loader's path."""
     soname = sysconfig.get_config_var("INSTSONAME") or \
         f"libpython{sys.version_info.major}.{sys.version_info.minor}.so.1.0"
     for folder in (sysconfig.get_config_var("LIBDIR"), sys.base_prefix + "/lib"):
         if folder and (Path(folder) / soname).is_file():
-            return str(Path(folder) / soname), soname
-    return None, soname
+            return str(Path(folder) / soname)
+    return None
 
 
 def _pythonfmu_folder():
@@ -246,34 +232,58 @@ def _hash(model, files, start_values, binary):
     return h.hexdigest()
 
 
-def _build_module(model, digest, start_values):
+def _build_module(model, digest, start_values, guid):
     from . import __version__
 
     return (f'"""What the build baked into this copy of the package (antenna-testbed-fmi {__version__})."""\n\n'
             f"MODEL = {model!r}\n"
             f"BUILD = {digest!r}\n"
+            f"GUID = {str(guid)!r}\n"
             f"START_VALUES = {start_values!r}\n").encode()
 
 
-def compile_binary(out, compiler=None):
-    """Compile components/native/fmu_binary.c into ``out``; return None, or why it could not be."""
-    cc = compiler or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc or not shutil.which(cc):
-        return "no C compiler (cc, gcc or $CC) on this machine"
-    path, soname = python_binding()
-    # the interpreter's home with that libpython (none when only the soname is known)
-    home = "" if path is None else sys.base_prefix if sys.base_exec_prefix == sys.base_prefix else \
-        f"{sys.base_prefix}:{sys.base_exec_prefix}"
-    cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", f'-DTESTBED_LIBPYTHON="{path or soname}"',
-           f'-DTESTBED_LIBPYTHON_SONAME="{soname}"', f'-DTESTBED_PYTHONHOME="{home}"', "-o", str(out),
-           str(NATIVE_SOURCE), "-ldl", "-lpthread"]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    except OSError as err:
-        return f"{cc} could not run: {err}"
-    if proc.returncode != 0:
-        return f"{' '.join(cmd)} failed: {proc.stderr.strip()[-2000:]}"
-    return None
+TARGETS = {
+    # FMI 2.0 platform folder: (zig target, file suffix, libraries)
+    "linux64": ("x86_64-linux-gnu.2.17", ".so", ("-ldl", "-lpthread")),
+    "win64": ("x86_64-windows-gnu", ".dll", ("-ladvapi32",)),
+}
+"""The binaries every FMU carries: Linux x86-64 for glibc 2.17 and newer (the manylinux2014
+baseline), Windows x86-64. Both are cross-built from components/native/fmu_binary.c by the zig
+toolchain of the PyPI package ``ziglang`` (a dependency of this project): the same bytes whatever
+machine builds them (docs/INTEROP.md, "Giving the FMUs to someone else")."""
+
+ZIG_FLAGS = ("-shared", "-O2", "-fvisibility=hidden", "-fno-sanitize=all", "-s")
+
+
+def zig():
+    """The command of the zig toolchain (``python -m ziglang``); BuildError when it is not installed."""
+    import importlib.util
+
+    if importlib.util.find_spec("ziglang") is None:
+        raise BuildError("the FMUs' binaries are built with the zig toolchain of the PyPI package ziglang, which "
+                         "this Python does not have: pip install ziglang (it is a dependency of this project: "
+                         "pip install -e . installs it)")
+    return [sys.executable, "-m", "ziglang"]
+
+
+def compile_binaries(folder):
+    """Cross-build components/native/fmu_binary.c for every platform of ``TARGETS`` into ``folder``;
+    returns {platform: path}. BuildError, with the compiler's message, when a build fails."""
+    folder = Path(folder)
+    out = {}
+    for platform, (target, suffix, libraries) in TARGETS.items():
+        path = folder / f"fmu_binary_{platform}{suffix}"
+        fpic = ("-fPIC",) if suffix == ".so" else ()
+        cmd = [*zig(), "cc", "-target", target, *ZIG_FLAGS, *fpic, "-o", str(path), str(NATIVE_SOURCE), *libraries]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+        except (OSError, subprocess.TimeoutExpired) as err:
+            raise BuildError(f"the zig toolchain could not build the {platform} binary: {err}") from None
+        if proc.returncode != 0 or not path.is_file():
+            raise BuildError(f"building the {platform} binary failed: {' '.join(cmd)}: "
+                             f"{(proc.stderr or proc.stdout).strip()[-2000:]}")
+        out[platform] = path
+    return out
 
 
 def _model_description(model, resources, package, guid):
@@ -295,13 +305,14 @@ def _model_description(model, resources, package, guid):
     return parseString(tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
 
 
-def build_fmu(model, dest, start_values=None, native_binary=None, design=None):
+def build_fmu(model, dest, start_values=None, binaries=None, design=None):
     """Build ``<dest>/<model>.fmu``; return its path.
 
     ``start_values`` ({parameter: SI value}) become the FMU's start values (checked
-    against the table). ``native_binary`` is the compiled components/native binary, or
-    None to ship pythonfmu's binary alone. ``design`` ({component: {name: SI value}}) changes
-    the values a designed model's design is computed from (LQGRateLoop: LQGDesign, Plant, Wind).
+    against the table). ``binaries`` ({platform: path}, ``compile_binaries``) are the
+    FMU's binaries, compiled here when not given. ``design`` ({component: {name: SI value}})
+    changes the values a designed model's design is computed from (LQGRateLoop: LQGDesign,
+    Plant, Wind).
     """
     from . import parameters
 
@@ -309,18 +320,20 @@ def build_fmu(model, dest, start_values=None, native_binary=None, design=None):
         raise BuildError(f"unknown model {model!r}; allowed: {', '.join(MODELS)}")
     start_values = {name: parameters.check(model, name, value) for name, value in (start_values or {}).items()}
     dest = Path(dest)
-    binaries = _pythonfmu_folder() / "resources" / "binaries"
-    pythonfmu_linux = binaries / "linux64" / "libpythonfmu-export.so"
-    pythonfmu_win = binaries / "win64" / "pythonfmu-export.dll"
-    if not pythonfmu_linux.is_file():
-        raise BuildError(f"pythonfmu's binary {pythonfmu_linux} is missing; reinstall pythonfmu")
     with tempfile.TemporaryDirectory(prefix=f"testbed_build_{model}_") as tmp:
         tmp = Path(tmp)
+        if binaries is None:
+            (tmp / "binaries").mkdir()
+            binaries = compile_binaries(tmp / "binaries")
+        missing = sorted(set(TARGETS) - set(binaries))
+        if missing:
+            raise BuildError(f"{model}: no binary for {', '.join(missing)}; every FMU carries one for each of "
+                             f"{', '.join(TARGETS)}")
         files = _stage_package(model, tmp, start_values, design)
-        binary = native_binary.read_bytes() if native_binary else pythonfmu_linux.read_bytes()
-        digest = _hash(model, files, start_values, binary + pythonfmu_linux.read_bytes())
+        digest = _hash(model, files, start_values, b"".join(Path(binaries[p]).read_bytes() for p in TARGETS))
         package = f"testbed_{_snake(model)}_{digest[:12]}"
-        files["_build.py"] = _build_module(model, digest, start_values)
+        guid = uuid.uuid5(uuid.NAMESPACE_URL, f"urn:antenna-testbed-fmi:{model}:{digest}")
+        files["_build.py"] = _build_module(model, digest, start_values, guid)
         resources = tmp / "resources"
         for rel, data in files.items():
             path = resources / package / rel
@@ -331,19 +344,14 @@ def build_fmu(model, dest, start_values=None, native_binary=None, design=None):
         (resources / f"{entry}.py").write_text(ENTRY.format(
             model=model, build=digest[:12], package=package, slave=slave, files=files_digest(files)))
         (resources / "slavemodule.txt").write_text(entry)
-        guid = uuid.uuid5(uuid.NAMESPACE_URL, f"urn:antenna-testbed-fmi:{model}:{digest}")
+        (resources / "python.txt").write_text(_python_record())
         description = _model_description(model, resources, package, guid)
         part = dest / f".{model}.fmu.part"
         try:
             with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
                 z.writestr("modelDescription.xml", description)
-                if native_binary:
-                    z.write(native_binary, f"binaries/linux64/{model}.so")
-                    z.write(pythonfmu_linux, "binaries/linux64/pythonfmu-export.so")
-                else:
-                    z.write(pythonfmu_linux, f"binaries/linux64/{model}.so")
-                if pythonfmu_win.is_file():
-                    z.write(pythonfmu_win, f"binaries/win64/{model}.dll")
+                for platform, (_, suffix, _) in TARGETS.items():
+                    z.write(binaries[platform], f"binaries/{platform}/{model}{suffix}")
                 for path in sorted(resources.rglob("*")):
                     if path.is_file() and "__pycache__" not in path.parts:
                         z.write(path, path.relative_to(tmp).as_posix())
@@ -355,12 +363,20 @@ def build_fmu(model, dest, start_values=None, native_binary=None, design=None):
     return final
 
 
-def build_fmus(dest, start_values=None, native=True, models=None, designs=None):
+def _python_record():
+    """resources/python.txt: the libpython of the Python that built the FMU, the third place its
+    binary looks (components/native/fmu_binary.c, 1.c)."""
+    path = python_binding()
+    return ("# the shared library of the Python that built this FMU; its binary tries it after the Python\n"
+            "# of the host process and TESTBED_PYTHON (docs/INTEROP.md, 'Giving the FMUs to someone else')\n"
+            + (f"{path}\n" if path else ""))
+
+
+def build_fmus(dest, start_values=None, models=None, designs=None):
     """Build the four FMUs of the default system (or ``models``) into ``dest``; returns a ``Build``.
 
     ``start_values`` maps model to {parameter: SI value} baked in as start values;
     ``designs`` maps a designed model to the values its design is computed from (build_fmu).
-    ``native=False`` ships pythonfmu's binary alone (as without a compiler).
     """
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
@@ -370,26 +386,15 @@ def build_fmus(dest, start_values=None, native=True, models=None, designs=None):
     unknown = (set(start_values) | set(models) | set(designs)) - set(MODELS)
     if unknown:
         raise BuildError(f"unknown model(s) {', '.join(sorted(unknown))}; allowed: {', '.join(MODELS)}")
-    notes = []
-    path, soname = python_binding()
+    path = python_binding()
+    notes = ["the FMUs run in any CPython 3.9 or newer: in a Python host, the host's; elsewhere the first found "
+             "of TESTBED_PYTHON, "
+             + (f"the Python that built them ({path}), " if path else "")
+             + "each python3 on the PATH, and libpython3.13 to 3.9 on the loader's path (docs/INTEROP.md)"]
     with tempfile.TemporaryDirectory(prefix="testbed_native_") as tmp:
-        binary = Path(tmp) / "fmu_binary.so"
-        why = compile_binary(binary) if native else "the native binary was not asked for"
-        if why:
-            binary = None
-            libpython = path or soname
-            notes.append(f"the FMUs carry pythonfmu's binary alone ({why}): a host without Python of its own "
-                         f"must preload {libpython} (LD_PRELOAD), and errors inside an FMU reach the host as "
-                         f"fmi2Discard from fmi2DoStep or not at all")
-        elif path is None:
-            notes.append(f"this Python has no shared library: in a host without Python the FMUs look for {soname} "
-                         f"on the loader's search path")
-        else:
-            notes.append(f"in a host without Python the FMUs load {path} (Python "
-                         f"{sys.version_info.major}.{sys.version_info.minor}); rebuild them with another Python "
-                         f"to bind them to it")
-        fmus = {model: build_fmu(model, dest, start_values.get(model), binary, designs.get(model)) for model in models}
-    return Build(fmus, notes, native=binary is not None)
+        binaries = compile_binaries(tmp)
+        fmus = {model: build_fmu(model, dest, start_values.get(model), binaries, designs.get(model)) for model in models}
+    return Build(fmus, notes)
 
 
 def sources_digest(model):

@@ -394,20 +394,18 @@ def derive_ssp(src, dest, overrides=None, name=None, start_values=None, designs=
             for comp, source in system.components.items():
                 fmus[comp] = Path(z.extract(source, tmp))
         if designs:
-            from antenna_testbed.components.build import build_fmu, build_fmus
+            from antenna_testbed.components.build import TARGETS, build_fmu
 
             for model, design in designs.items():
-                # the FMU's own binary (this project's, compiled by its build) serves the rebuilt one
+                # the FMU's own binaries (the same for every build of this project) serve the rebuilt one
                 with zipfile.ZipFile(fmus[model]) as z:
-                    names = set(z.namelist())
-                    native = "binaries/linux64/pythonfmu-export.so" in names and \
-                        f"binaries/linux64/{model}.so" in names
-                    if native:
-                        binary = Path(z.extract(f"binaries/linux64/{model}.so", Path(tmp) / "binary"))
+                    binaries = {platform: Path(z.extract(f"binaries/{platform}/{model}{suffix}", Path(tmp) / "bin"))
+                                for platform, (_, suffix, _) in TARGETS.items()
+                                if f"binaries/{platform}/{model}{suffix}" in z.namelist()}
                 out = Path(tmp) / "designed"
                 out.mkdir(exist_ok=True)
-                fmus[model] = (build_fmu(model, out, native_binary=binary, design=design) if native else
-                               build_fmus(out, models=[model], designs={model: design}).fmus[model])
+                fmus[model] = build_fmu(model, out, binaries=binaries if len(binaries) == len(TARGETS) else None,
+                                        design=design)
         return write_ssp(system, fmus, dest)
 
 

@@ -5,13 +5,11 @@
 * ``to_xml`` adds what pythonfmu leaves out: UnitDefinitions (with the degree
   display units), ``unit``/``displayUnit``/``min``/``max`` on each Real, and the
   ``dependencies`` of every output and initial unknown;
-* **fail-safe**: no Python exception leaves an FMI call. pythonfmu's C layer turns
-  one into fmi2Fatal and frees the instance's Python objects, after which the next
-  call or the final fmi2FreeInstance crashes the host. Every entry point here
+* **fail-safe**: no Python exception leaves an FMI call. Every entry point here
   catches everything, logs the reason at fmi2Error and returns normally; the FMU's
-  binary (``components/native``) turns an error logged during a call into that
-  call's fmi2Error status (pythonfmu's own binary alone can return fmi2Discard from
-  fmi2DoStep only);
+  binary (``components/native``) turns the worst status logged during a call into that
+  call's status. (An exception that escapes nonetheless leaves the instance refusing
+  every later call but fmi2FreeInstance.)
 * **the FMI state machine** (FMI 2.0, section 4.2.4): fmi2SetupExperiment and
   fmi2EnterInitializationMode only once after fmi2Instantiate, fmi2ExitInitializationMode
   only in Initialization Mode, fmi2DoStep only after it, parameters (variability
@@ -35,7 +33,6 @@
 """
 
 import math
-import sys
 import traceback
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
@@ -96,6 +93,7 @@ class TestbedSlave(Fmi2Slave):
     license = "MIT"
     version = VERSION
     component = None      # name in components.parameters
+    fmu_guid = _build.GUID  # the build's GUID: the FMUs' binary refuses an fmi2Instantiate with another
     feedthrough = True    # outputs at a sample point depend on the inputs (the controllers)
 
     def __init_subclass__(cls, **kwargs):
@@ -123,11 +121,8 @@ class TestbedSlave(Fmi2Slave):
         self._fresh = True       # the current time is that sample's time
         # the base step_time (sample by sample): do_step's short path for the usual step applies
         self._sampled = type(self).step_time is TestbedSlave.step_time
-        self._echo = not self._own_binary(kwargs.get("resources"))
-        TestbedSlave._newest = self   # for the FMUs' binary: claim_short_calls, just after this
         for p in parameters.table(self.component).values():
             self._param(p)
-        self._forget_resources(kwargs.get("resources"))
 
     # ------------------------------------------------------------ declaring
     def _param(self, p):
@@ -162,21 +157,6 @@ class TestbedSlave(Fmi2Slave):
         self._meta[name] = (unit, display_unit, -math.inf, math.inf)
         self._deps[name] = list(depends_on)
 
-    @staticmethod
-    def _own_binary(resources):
-        """True when the FMU runs on this project's binary (which reports logged errors as statuses)."""
-        if not resources:
-            return False
-        return (Path(resources).parent / "binaries" / "linux64" / "pythonfmu-export.so").is_file()
-
-    @staticmethod
-    def _forget_resources(resources):
-        """pythonfmu puts the FMU's resources folder first on the host's sys.path at each
-        instantiation and never takes it off; the FMU's code is imported by then, and the
-        host's own imports should not search (deleted) FMU folders one more time each."""
-        if resources and resources in sys.path:
-            sys.path.remove(resources)
-
     # ------------------------------------------------------------ what subclasses provide
     def make_core(self, params):
         raise NotImplementedError
@@ -195,10 +175,6 @@ class TestbedSlave(Fmi2Slave):
     # ------------------------------------------------------------ refusing, failing
     def _log_error(self, message):
         self.log(message, Fmi2Status.error)
-        if self._echo:
-            # pythonfmu's binary alone forwards messages only to a host that turned logging
-            # on, and cannot return fmi2Error: say it on stderr too
-            sys.stderr.write(f"{self.instance_name} ({self.modelName}): {message}\n")
 
     def _refuse(self, call, why):
         self._log_error(f"{call} refused: {why}")
@@ -517,16 +493,10 @@ class TestbedSlave(Fmi2Slave):
         return namespace["setter"]
 
     # ------------------------------------------------------------ short calls of the FMUs' binary
-    _newest = None
-
-    @classmethod
-    def claim_short_calls(cls):
-        """For the FMUs' binary (components/native/fmu_binary.c, point 6), just after an
-        instantiation: the short calls of the instance just made, or None."""
-        s, TestbedSlave._newest = TestbedSlave._newest, None
-        if s is None or type(s) is not cls:
-            return None
-        return tuple(s._out_vrs), s._short_get, s._short_set, s._short_step
+    def short_calls(self):
+        """For the FMUs' binary (components/native/fmu_binary.c, point 6), just after it made this
+        instance: (the outputs' value references in order, get, set, step)."""
+        return tuple(self._out_vrs), self._short_get, self._short_set, self._short_step
 
     def _short_get(self):
         """fmi2GetReal of every output in order: the outputs (a tuple), or None: take the usual call."""

@@ -60,7 +60,7 @@ def test_the_four_fmus_run_one_after_another_in_a_host_with_its_own_components(f
     assert (tmp_path / out["components"]).resolve() == (tmp_path / "components" / "__init__.py").resolve()
     assert (tmp_path / out["pythonfmu"]).resolve() == (tmp_path / "pythonfmu" / "__init__.py").resolve()
     packages = {m.split(".")[0] for m in out["modules"]}
-    assert len(packages) == 8                                   # 4 packages and their 4 entry modules
+    assert len(packages) == 4            # the 4 packages (the binary runs each entry module, keeps none)
     # Backlash alone, no torque: its outputs are the countertorque split, -+ dT
     d_t = 0.5 * defaults("Backlash")["countertorque_ratio"] * defaults("Backlash")["T_max"]
     assert out["outputs"]["Backlash"] == pytest.approx([-d_t] * 3, rel=1e-15)

@@ -1,5 +1,6 @@
 """The FMUs' binary calls the slave's Python code itself for the stepping loop's three calls
-(components/native/fmu_binary.c, point 6) and hands every other call to pythonfmu's binary.
+(components/native/fmu_binary.c, point 6) and takes every other call the usual way, through its
+bridge to the slave's FMI methods.
 
 The FMU runs in this process (fmpy loads it here), so its package can be watched: a call the
 binary makes short never reaches the slave's usual entry point, one it hands on does.
@@ -18,7 +19,8 @@ def rate_loop(fmus_dir):
     d = Driven(fmus_dir / "RateLoop.fmu", instance="watched")
     with zipfile.ZipFile(fmus_dir / "RateLoop.fmu") as z:
         entry = z.read("resources/slavemodule.txt").decode().strip()
-    cls = getattr(sys.modules[entry], "RateLoop")
+    package = entry[:-len("_fmu")]
+    cls = getattr(sys.modules[f"{package}.slaves.rate_loop_fmu"], "RateLoop")
     calls = []
     originals = {}
     for name in ("get_real", "set_real", "do_step"):
@@ -41,12 +43,12 @@ def test_the_stepping_loops_calls_are_short_and_give_the_usual_numbers(rate_loop
     d.set(rate_command=0.01, rate_feedback=0.002)
     short = d.fmu.getReal(outputs)
     d.fmu.doStep(0.0, 0.005)
-    assert calls == []                                        # none reached pythonfmu's path
+    assert calls == []                                        # none reached the usual path
     d.set(rate_command=0.01, rate_feedback=0.002)
     assert d.fmu.getReal(outputs) == short                    # the same inputs: the same output
     assert d.fmu.getReal([d.vr["k_rate"]]) == [1.2]           # a parameter: the usual call
     assert calls == ["get_real"]
-    d.fmu.reset()                                             # pythonfmu makes a new Python instance:
+    d.fmu.reset()                                             # the binary makes a new Python instance:
     d.start()                                                 # its short calls are taken too
     d.set(rate_command=0.01, rate_feedback=0.002)
     assert d.fmu.getReal(outputs) == short

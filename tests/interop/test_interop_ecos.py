@@ -64,22 +64,6 @@ def test_ecos_single_threaded_and_parallel_runs_agree(ssp, tmp_path):
     assert par == seq
 
 
-def test_pythonfmus_binary_alone_cannot_run_there(ssp, tmp_path):
-    """Why the FMUs carry a binary of their own: pythonfmu's binary does not link libpython, and in
-    a host without Python it cannot be loaded without LD_PRELOAD (built here with native=False)."""
-    from antenna_testbed.components.build import build_fmus
-    from antenna_testbed.orchestrator.system import default_system, write_ssp
-
-    build = build_fmus(tmp_path / "plain", native=False)
-    assert not build.native and "LD_PRELOAD" in build.notes[0]
-    plain = write_ssp(default_system(), build.fmus, tmp_path / "plain" / "testbed.ssp")
-    exe = ecos_binary(tmp_path)
-    pkg = step_package(plain, "small-step", tmp_path)
-    rc, _, rows, log = ecos_cli(exe, pkg, 0.05, tmp_path, [("Plant", "antenna_position")], "jacobi-stable")
-    assert rc != 0 and rows is None
-    # the same package with this project's binaries runs (the tests above)
-
-
 def test_without_the_parameter_set_ecos_runs_the_papers_gain_and_oscillates(ssp, tmp_path):
     """ecos applies a package's parameter sets only when one is named (--parameterSet): without it
     the FMUs' own start values hold, the paper's k_rate = 1.2 among them, and the Jacobi-coupled
