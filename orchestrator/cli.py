@@ -11,7 +11,7 @@ Examples:
     testbed run command my_command.csv --stop-time 5
     testbed plot results/runs/small-step.csv       # results/runs/small-step.png
     testbed reproduce                              # Table 3 and the figures: results/REPORT.md
-    testbed validate                               # fmpy's validation of every FMU in fmus/
+    testbed validate                               # every FMU in fmus/: fmpy's validation, its binaries loaded
 
 Python: antenna_testbed.api does the same as functions (README, examples/).
 """
@@ -62,6 +62,8 @@ def cmd_build(args):
 def cmd_validate(args):
     from fmpy.validation import validate_fmu
 
+    from antenna_testbed.orchestrator.binaries import binary_problems
+
     bad = 0
     folder = Path(args.fmus)
     paths = [folder / f"{name}.fmu" for name in COMPONENTS]
@@ -72,6 +74,7 @@ def cmd_validate(args):
     for path in paths:
         try:
             problems = validate_fmu(str(path))
+            problems += binary_problems(path)
         except Exception as err:        # fmpy raises what its zip and XML readers raise
             raise UsageError(f"{path} is not a readable FMU ({type(err).__name__}: {err}); rebuild it with "
                              f"'testbed build'") from None
@@ -151,7 +154,8 @@ def build_parser():
                                      "rate controller, with the Wind)")
     p.set_defaults(execute=cmd_build)
 
-    p = sub.add_parser("validate", help="validate every FMU in the folder with fmpy")
+    p = sub.add_parser("validate", help="validate every FMU in the folder with fmpy, and load its binary for "
+                                         "this platform (instantiate and free)")
     p.set_defaults(execute=cmd_validate)
 
     p = sub.add_parser("list", help="scenarios, components and parameters with units and defaults")

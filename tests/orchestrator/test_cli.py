@@ -249,3 +249,60 @@ def test_build_and_validate(tmp_path, capsys):
     (tmp_path / "Backlash.fmu").write_bytes(b"not a zip")
     assert main(["--fmus", str(tmp_path), "validate"]) == 2
     assert "Backlash.fmu is not a readable FMU" in capsys.readouterr().err
+
+
+def _with_binary(src, dest, name, data):
+    """A copy of the FMU ``src`` at ``dest`` whose member ``name`` is ``data`` (None: left out)."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if item.filename != name:
+                zout.writestr(item, zin.read(item.filename))
+        if data is not None:
+            zout.writestr(name, data)
+    return dest
+
+
+BROKEN = {
+    # case: (member replaced, its new content from the real binary, what validate says)
+    "garbage": ("binaries/linux64/RateLoop.so", lambda real: b"\x00garbage" * 100,
+                "binaries/linux64/RateLoop.so is not an ELF file"),
+    "elf header only": ("binaries/linux64/RateLoop.so", lambda real: real[:64],
+                        "binaries/linux64/RateLoop.so is a truncated ELF file"),
+    "missing": ("binaries/linux64/RateLoop.so", lambda real: None,
+                "binaries/linux64/RateLoop.so is missing: the FMU cannot run on linux64"),
+    "code zeroed": ("binaries/linux64/RateLoop.so", lambda real: b"\x00" * 64 + real[64:len(real) // 2] +
+                    b"\x00" * (len(real) - len(real) // 2), "binaries/linux64/RateLoop.so is not an ELF file"),
+    "crashes as it loads": ("binaries/linux64/RateLoop.so", lambda real: real[:len(real) // 4] +
+                            b"\x00" * (len(real) - len(real) // 4),
+                            "binaries/linux64/RateLoop.so crashed the process that loaded it (signal 11)"),
+    "needs a missing library": ("binaries/linux64/RateLoop.so", lambda real: real.replace(b"libdl.so.2", b"libzz.so.2"),
+                                "binaries/linux64/RateLoop.so cannot be loaded: libzz.so.2: cannot open shared object"),
+    "windows garbage": ("binaries/win64/RateLoop.dll", lambda real: b"MZ" + b"\x00" * 200,
+                        "binaries/win64/RateLoop.dll is not a PE file"),
+    "code not found": ("resources/slavemodule.txt", lambda real: b"no_such_module_fmu",
+                       "binaries/linux64/RateLoop.so loads, but fmi2Instantiate failed: FileNotFoundError"),
+}
+
+
+@pytest.mark.parametrize("case", BROKEN)
+def test_validate_names_a_binary_that_cannot_load_and_why(fmus_dir, tmp_path, capsys, case):
+    import zipfile
+
+    from antenna_testbed.components.parameters import COMPONENTS
+
+    folder = tmp_path / "fmus"
+    folder.mkdir()
+    for model in COMPONENTS:
+        (folder / f"{model}.fmu").write_bytes((fmus_dir / f"{model}.fmu").read_bytes())
+    name, make, said = BROKEN[case]
+    with zipfile.ZipFile(fmus_dir / "RateLoop.fmu") as z:
+        data = make(z.read("binaries/linux64/RateLoop.so"))
+    _with_binary(fmus_dir / "RateLoop.fmu", folder / "RateLoop.fmu", name, data)
+    code = main(["--fmus", str(folder), "validate"])
+    out = capsys.readouterr().out
+    assert code == 1, out
+    line = next(line for line in out.splitlines() if "RateLoop.fmu" in line)
+    assert said in line, line
+    assert out.count("no problems") == 3                     # the other three are fine
