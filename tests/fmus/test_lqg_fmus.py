@@ -207,7 +207,7 @@ def test_both_fmus_run_in_a_host_that_has_only_fmpy(lqg_fmus, host_python, tmp_p
 ])
 def test_every_python_on_the_machine_gives_the_same_bits(lqg_fmus, model, inputs, distinct):
     """The FMU in a host on the standard library alone (tests/fmus/ctypes_host.py) under every Python from
-    3.10 on, as tests/fmus/test_sealed.py runs the other four: the outputs are identical."""
+    3.9 on, as tests/fmus/test_sealed.py runs the other four: the outputs are identical."""
     import json
     import subprocess
 

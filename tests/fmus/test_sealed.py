@@ -138,16 +138,18 @@ def test_builds_from_other_sources_or_values_have_other_names_and_guids(fmus_dir
 
 
 def python_versions():
-    """Every CPython 3.10 or newer on this machine (pyenv's, and the one running the tests)."""
+    """Every CPython 3.9 or newer on this machine (pyenv's, and the one running the tests): the FMUs'
+    own code runs on 3.9 (docs/INTEROP.md), one version below the project's declared minimum."""
     found = {f"{sys.version_info.major}.{sys.version_info.minor}": sys.executable}
     for exe in sorted(Path.home().glob(".pyenv/versions/3.*/bin/python3")) + [Path(p) for p in (
-            shutil.which("python3.10"), shutil.which("python3.12"), shutil.which("python3.13")) if p]:
+            shutil.which("python3.9"), shutil.which("python3.10"), shutil.which("python3.12"),
+            shutil.which("python3.13")) if p]:
         try:
             out = subprocess.run([str(exe), "-c", "import sys; print('%d.%d' % sys.version_info[:2])"],
                                  capture_output=True, text=True, timeout=30).stdout.strip()
         except OSError:
             continue
-        if out and tuple(map(int, out.split("."))) >= (3, 10):
+        if out and tuple(map(int, out.split("."))) >= (3, 9):
             found.setdefault(out, str(exe))
     return found
 
@@ -161,7 +163,7 @@ def python_versions():
 ])
 def test_every_python_on_the_machine_gives_the_same_bits(fmus_dir, name, inputs, distinct):
     """The FMU run by a host on the standard library alone (tests/fmus/ctypes_host.py), under every
-    Python from the declared minimum (3.10) on: the interpreter is the host's, the outputs identical."""
+    Python from 3.9 on: the interpreter is the host's, the outputs identical."""
     versions = python_versions()
     assert len(versions) >= 2, f"only {sorted(versions)} found: this test needs two Pythons to compare"
     runs = {}
