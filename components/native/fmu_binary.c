@@ -121,6 +121,7 @@ static struct {
     PyObject *(*Object_CallFunctionObjArgs)(PyObject *, ...);
     PyObject *(*Dict_New)(void);
     PyObject *(*Dict_GetItemString)(PyObject *, const char *);
+    int (*Dict_SetItemString)(PyObject *, const char *, PyObject *);
     PyObject *(*Tuple_New)(Py_ssize);
     int (*Tuple_SetItem)(PyObject *, Py_ssize, PyObject *);
     PyObject *(*Tuple_GetItem)(PyObject *, Py_ssize);
@@ -143,7 +144,6 @@ static struct {
 /* ------------------------------------------------------------------ the bridge (2.) */
 static const char BRIDGE[] =
     "import importlib.util, os, sys\n"
-    "NONE = None\n"
     "\n"
     "def _drain(slave):\n"
     "    queue = getattr(slave, 'log_queue', None)\n"
@@ -202,6 +202,17 @@ static const char BRIDGE[] =
     "        return (0, result, _drain(slave))\n"
     "    except BaseException as err:\n"
     "        return (4, method + ' raised ' + _failure(err), _drain(slave))\n";
+
+/* The bridge is a module of the interpreter, made once per process and bridge text: a binary loaded
+ * again (a host that unloads the FMU after each instance) finds it in sys.modules. */
+static const char LOADER[] =
+    "import sys, types\n"
+    "_m = sys.modules.get(NAME)\n"
+    "if _m is None:\n"
+    "    _m = types.ModuleType(NAME, 'The bridge of the test-bed FMUs\\' binary to their Python slaves.')\n"
+    "    exec(compile(SOURCE, '<' + NAME + '>', 'exec'), _m.__dict__)\n"
+    "    sys.modules[NAME] = _m\n"
+    "instantiate, call, NONE = _m.instantiate, _m.call, None\n";
 
 /* ------------------------------------------------------------------ the platform */
 static char load_error[16384];       /* empty, or why no Python could be had */
@@ -466,6 +477,7 @@ static int bind_api(Library h, const char **missing_out)
     PYF(Object_CallObject, "PyObject_CallObject", 1)
     PYF(Object_CallFunctionObjArgs, "PyObject_CallFunctionObjArgs", 1)
     PYF(Dict_New, "PyDict_New", 1) PYF(Dict_GetItemString, "PyDict_GetItemString", 1)
+    PYF(Dict_SetItemString, "PyDict_SetItemString", 1)
     PYF(Tuple_New, "PyTuple_New", 1) PYF(Tuple_SetItem, "PyTuple_SetItem", 1)
     PYF(Tuple_GetItem, "PyTuple_GetItem", 1) PYF(Tuple_Size, "PyTuple_Size", 1)
     PYF(Float_FromDouble, "PyFloat_FromDouble", 1) PYF(Float_AsDouble, "PyFloat_AsDouble", 1)
@@ -747,10 +759,12 @@ static void start_python(void)
 
 static void load(void)
 {
-    char self[8192], *dot;
+    char self[8192], name[64], *dot;
     const char *base;
     int gil;
-    PyObject *builtins = NULL, *exec = NULL, *source = NULL, *ns = NULL, *res = NULL;
+    size_t i;
+    unsigned int hash = 2166136261u;
+    PyObject *builtins = NULL, *exec = NULL, *source = NULL, *ns = NULL, *res = NULL, *text = NULL, *key = NULL;
     if (!self_path(self, sizeof self)) {
         note("cannot find the path of this FMU's binary");
         return;
@@ -767,10 +781,15 @@ static void load(void)
     load_error_len = 0;
     load_error[0] = '\0';
     start_python();
+    for (i = 0; BRIDGE[i]; i++)          /* FNV-1a of the bridge's text: its module's name */
+        hash = (hash ^ (unsigned char)BRIDGE[i]) * 16777619u;
+    snprintf(name, sizeof name, "_testbed_fmu_bridge_%08x", hash);
     gil = py.GILState_Ensure();
     if ((builtins = py.Import_ImportModule("builtins")) != NULL &&
         (exec = py.Object_GetAttrString(builtins, "exec")) != NULL &&
-        (source = py.Unicode_FromString(BRIDGE)) != NULL && (ns = py.Dict_New()) != NULL &&
+        (source = py.Unicode_FromString(LOADER)) != NULL && (ns = py.Dict_New()) != NULL &&
+        py.Dict_SetItemString(ns, "SOURCE", text = py.Unicode_FromString(BRIDGE)) == 0 &&
+        py.Dict_SetItemString(ns, "NAME", key = py.Unicode_FromString(name)) == 0 &&
         (res = py.Object_CallFunctionObjArgs(exec, source, ns, NULL)) != NULL) {
         bridge_instantiate = py.Dict_GetItemString(ns, "instantiate");
         bridge_call = py.Dict_GetItemString(ns, "call");
@@ -783,6 +802,8 @@ static void load(void)
             py.IncRef(py_none);
         }
     }
+    if (text) py.DecRef(text);
+    if (key) py.DecRef(key);
     if (bridge_instantiate == NULL || bridge_call == NULL)
         note("the Python found, %s, cannot run this FMU's bridge code", chosen);
     if (py.Err_Occurred())

@@ -13,16 +13,17 @@
  *    "instance: NULL", or "instance: created" and, once it is freed, "instance: freed";
  * 5. prints "end" and exits 0.
  *
- * The arguments are read from the wide command line (GetCommandLineW) and kept as UTF-8, so
+ * The arguments are read from the wide command line (CommandLineToArgvW) and kept as UTF-8, so
  * that a path with letters outside the ANSI code page arrives intact; the DLL's path is
  * turned back into UTF-16 for LoadLibraryW. The URI and the GUID go to fmi2Instantiate as
  * UTF-8, as FMI 2.0 says. Everything is printed in UTF-8.
  *
- * Built with: zig cc -target x86_64-windows-gnu -O1 -o win_host.exe win_host.c
+ * Built with: zig cc -target x86_64-windows-gnu -O1 -o win_host.exe win_host.c -lshell32
  */
 
 #define WIN32_LEAN_AND_MEAN
 #include <windows.h>
+#include <shellapi.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -120,55 +121,6 @@ static const char *error_text(DWORD code)
     return text;
 }
 
-/* A Windows command line split as the C runtime does (quotes, and backslashes before quotes).
- * Returns the number of arguments; ``argv`` gets new UTF-16 strings. */
-static int split_command_line(const wchar_t *line, wchar_t ***argv)
-{
-    size_t length = wcslen(line);
-    wchar_t *buffer = malloc((length + 1) * sizeof *buffer);
-    wchar_t **args = malloc((length / 2 + 2) * sizeof *args);
-    int argc = 0;
-    const wchar_t *p = line;
-    wchar_t *out = buffer;
-    if (buffer == NULL || args == NULL)
-        exit(3);
-    while (*p) {
-        int quoted = 0;
-        while (*p == L' ' || *p == L'\t')
-            p++;
-        if (*p == L'\0')
-            break;
-        args[argc++] = out;
-        while (*p && (quoted || (*p != L' ' && *p != L'\t'))) {
-            size_t slashes = 0;
-            while (*p == L'\\') {
-                slashes++;
-                p++;
-            }
-            if (*p == L'"') {
-                for (; slashes >= 2; slashes -= 2)
-                    *out++ = L'\\';
-                if (slashes == 1)
-                    *out++ = *p;             /* \" is a quote */
-                else if (quoted && p[1] == L'"')
-                    *out++ = *++p;           /* "" inside quotes is a quote */
-                else
-                    quoted = !quoted;
-                p++;
-            } else {
-                for (; slashes > 0; slashes--)
-                    *out++ = L'\\';
-                if (*p)
-                    *out++ = *p++;
-            }
-        }
-        *out++ = L'\0';
-    }
-    args[argc] = NULL;
-    *argv = args;
-    return argc;
-}
-
 int main(void)
 {
     wchar_t **wargv;
@@ -181,9 +133,10 @@ int main(void)
     FreeInstanceFunction free_instance;
     Callbacks callbacks = {logger, calloc, free, NULL, NULL};
     Component instance;
-    int argc = split_command_line(GetCommandLineW(), &wargv);
+    int argc = 0;
 
-    if (argc != 4) {
+    wargv = CommandLineToArgvW(GetCommandLineW(), &argc);
+    if (wargv == NULL || argc != 4) {
         fprintf(stderr, "usage: win_host DLL RESOURCES_URI GUID\n");
         return 2;
     }
