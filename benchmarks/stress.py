@@ -12,7 +12,8 @@
    the end: a leak per cycle would show as growth.
 2. **Interrupted runs.** ``--interrupts`` times, ``testbed run large-step`` with a
    long stop time is started and sent SIGINT (Ctrl-C) or, every third time,
-   SIGTERM, after a random delay of 0.3 to 2 s (seeded). Each must end by itself
+   SIGTERM, a random delay of 0.3 to 2 s (seeded) after the run has begun (its
+   results folder locked). Each must end by itself
    with the exit status of its signal (130, 143), never by a crash (SIGSEGV,
    SIGABRT), and say why on stderr.
 
@@ -96,6 +97,12 @@ def interrupted_runs(fmus_dir, n, seed=1, say=print):
             cmd = [sys.executable, "-m", "antenna_testbed.orchestrator", "--fmus", str(fmus_dir), "run", "large-step",
                    "--stop-time", "2000", "--out", str(Path(tmp) / f"r{k}"), "--quiet"]
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            # the delay counts from the start of the run (its results folder locked), not of the process:
+            # on a busy machine Python's start alone can outlast it, and a signal then finds no run to stop
+            lock = Path(tmp) / f"r{k}" / ".testbed.lock"
+            started = time.monotonic()
+            while not lock.exists() and proc.poll() is None and time.monotonic() - started < 120:
+                time.sleep(0.02)
             time.sleep(delay)
             proc.send_signal(sig)
             try:
