@@ -4,7 +4,6 @@ What OMSimulator, fmusim and the Compliance Checker do, checked by hand (docs/IN
 here with a host compiled from a page of C so that the suite sees it too.
 """
 
-import os
 import shutil
 import subprocess
 import sys
@@ -14,17 +13,15 @@ from pathlib import Path
 
 import pytest
 
-from antenna_testbed.components.build import MODELS
+from antenna_testbed.components.build import MODELS, zig
 
 HERE = Path(__file__).parent
-CC = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler: the FMUs then carry pythonfmu's binary alone")
 
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory):
     exe = tmp_path_factory.mktemp("native_host") / "native_host"
-    subprocess.run([CC, "-O1", "-o", str(exe), str(HERE / "native_host.c"), "-ldl"], check=True)
+    subprocess.run([*zig(), "cc", "-O1", "-o", str(exe), str(HERE / "native_host.c"), "-ldl"], check=True)
     return exe
 
 
@@ -65,9 +62,9 @@ def test_each_fmu_runs_in_a_native_host_whose_path_finds_another_python_first(fm
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 def test_a_native_host_ends_without_touching_freed_memory(fmus_dir, host, tmp_path):
-    """pythonfmu's binary releases its Python state twice at exit (a C++ static, then an ELF
-    destructor): heap corruption that aborted one process in some hundreds. Valgrind sees
-    every such access, deterministically."""
+    """pythonfmu's binary, which the FMUs carried before their own made every call, released its
+    Python state twice at exit (a C++ static, then an ELF destructor): heap corruption that
+    aborted one process in some hundreds. Valgrind sees every such access, deterministically."""
     binary, uri, guid, vr = unpack(fmus_dir, "Plant", tmp_path / "Plant")
     proc = subprocess.run(["valgrind", "-q", "--error-exitcode=99", str(host), str(binary), uri, guid, "3", "100",
                            vr], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}, timeout=600)

@@ -77,8 +77,8 @@ DEBIAN_LIBPYTHON = "/usr/lib/x86_64-linux-gnu/libpython3.9.so.1.0"
 DEBIAN_STDLIB = "/usr/lib/python3.9/os.py"
 ROOT_CACHE = Path("/var/tmp/antenna-testbed-fmi")
 DEBIAN_ROOT = ROOT_CACHE / DEBIAN_SUITE
-"""The Debian 11 root, built once and kept across test runs (some minutes to build, about
-200 MB); delete the folder to have it built again."""
+"""The Debian 11 root, built once and kept across test runs (a few minutes to build, about
+250 MB); delete the folder to have it built again."""
 
 PYENV_VERSIONS = Path(os.environ.get("PYENV_ROOT") or Path.home() / ".pyenv") / "versions"
 OFFERED_MINORS = (10, 12, 13)
@@ -303,12 +303,11 @@ def assert_same_bits(run, expected, case, what):
     pytest.fail(message)
 
 
-def build_python():
-    """The libpython of the Python that built the FMUs (resources/python.txt), resolved."""
-    from antenna_testbed.components.build import python_binding
-
-    path = python_binding()
-    return os.path.realpath(path) if path else None
+def recorded_pythons(case):
+    """The libpython paths the FMU's resources/python.txt names (the Python that built it, the
+    third place its binary looks), resolved."""
+    lines = (case.folder / "resources" / "python.txt").read_text(encoding="utf-8").splitlines()
+    return [os.path.realpath(line.strip()) for line in lines if line.strip() and not line.startswith("#")]
 
 
 @pytest.fixture(scope="module")
@@ -436,7 +435,6 @@ def test_fmus_give_the_same_bits_in_a_debian_11_root_with_its_python_3_9(fmus_di
     library: a run that found another Python (or two) would say so.
     """
     root = debian_root()
-    built = build_python()
     stage = Path(tempfile.mkdtemp(prefix="testbed-travel-", dir=root / "tmp"))
     try:
         inside = Path("/") / stage.relative_to(root)                # the stage as seen in the root
@@ -453,7 +451,8 @@ def test_fmus_give_the_same_bits_in_a_debian_11_root_with_its_python_3_9(fmus_di
                                                 and version.startswith("3.9.")
                                                 for path, version in there[model].pythons), \
                 f"{model} in the Debian 11 root did not run on its Python 3.9 alone: {there[model].pythons}"
-            assert here[model].pythons and all(built is None or os.path.realpath(path) == built
+            built = recorded_pythons(case)
+            assert here[model].pythons and all(not built or os.path.realpath(path) == built[0]
                                                for path, _ in here[model].pythons), \
                 f"{model} on the build machine did not run on the build's Python {built}: {here[model].pythons}"
             assert_same_bits(there[model], here[model], case, "in the Debian 11 root")
@@ -478,19 +477,18 @@ def offered_pythons():
     return found
 
 
-def hidden_places():
+def hidden_places(cases):
     """(folders, files) to cover in the mount namespace so that the build's Python and the
     distribution's libpython cannot be found: the installation of the Python running the tests
-    (sys.base_prefix, the build's, whose library resources/python.txt names), every libpython3
-    library of the distribution's and /usr/local's library folders, and the library
-    resources/python.txt names if it is elsewhere; every path resolved (a mount covers the file
-    a link leads to)."""
+    (sys.base_prefix: the build's), every libpython3 library of the distribution's and
+    /usr/local's library folders, and each library the FMUs' resources/python.txt names, if it is
+    elsewhere; every path resolved (a mount covers the file a link leads to)."""
     folders = {os.path.realpath(sys.base_prefix)}
     files = set()
-    built = build_python()
+    recorded = [path for case in cases for path in recorded_pythons(case)]
     patterns = ("/usr/lib/x86_64-linux-gnu/libpython3*.so*", "/usr/lib/libpython3*.so*",
                 "/usr/local/lib/libpython3*.so*")
-    for path in [p for pattern in patterns for p in glob.glob(pattern)] + ([built] if built else []):
+    for path in [p for pattern in patterns for p in glob.glob(pattern)] + recorded:
         real = os.path.realpath(path)
         if os.path.isfile(real) and not any(real.startswith(folder + "/") for folder in folders):
             files.add(real)
@@ -532,11 +530,11 @@ def test_fmus_give_the_same_bits_on_each_python_found_on_the_path(fmus_dir, host
     if len(offered) < 2:
         pytest.skip(f"needs at least two of Python 3.{', 3.'.join(map(str, OFFERED_MINORS))} under {PYENV_VERSIONS} "
                     f"(with their shared library); found: {sorted(offered.values()) or 'none'}")
-    folders, files = hidden_places()
+    cases = {model: unpack(fmus_dir, model, tmp_path / model) for model in DEFAULT_MODELS}
+    folders, files = hidden_places(cases.values())
     empty = tmp_path / "empty"
     empty.write_bytes(b"")
     base_env = {"PATH": "/usr/bin:/bin"}
-    cases = {model: unpack(fmus_dir, model, tmp_path / model) for model in DEFAULT_MODELS}
 
     unhidden = {model: run_host([str(host), *case.arguments()], base_env, f"{model} on the build's Python")
                 for model, case in cases.items()}
