@@ -69,3 +69,15 @@ def test_a_native_host_ends_without_touching_freed_memory(fmus_dir, host, tmp_pa
     proc = subprocess.run(["valgrind", "-q", "--error-exitcode=99", str(host), str(binary), uri, guid, "3", "100",
                            vr], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+def test_an_instantiation_with_another_guid_is_refused_naming_both(fmus_dir, host, tmp_path):
+    """FMI 2.0, fmi2Instantiate: the GUID is "used to check that the modelDescription.xml file is
+    compatible with the C code of the FMU". A host that read another build's modelDescription.xml
+    gets NULL, and the message names both GUIDs."""
+    binary, uri, guid, vr = unpack(fmus_dir, "RateLoop", tmp_path / "RateLoop")
+    other = "{00000000-1111-2222-3333-444444444444}"
+    proc = subprocess.run([str(host), str(binary), uri, other, "1", "1", vr], capture_output=True, text=True,
+                          env={"PATH": "/usr/bin:/bin"}, timeout=120)
+    assert proc.returncode == 1 and "fmi2Instantiate failed" in proc.stdout
+    assert f"the GUID given, {other}, is not this FMU's, {guid}" in proc.stdout, proc.stdout
