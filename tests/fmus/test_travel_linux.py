@@ -457,6 +457,7 @@ def test_fmus_give_the_same_bits_in_a_debian_11_root_with_its_python_3_9(fmus_di
                 f"{model} on the build machine did not run on the build's Python {built}: {here[model].pythons}"
             assert_same_bits(there[model], here[model], case, "in the Debian 11 root")
         check_meaningful(here)
+        check_meaningful(there)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 
