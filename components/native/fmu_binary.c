@@ -567,6 +567,11 @@ static int try_executable(const char *exe, const char *how)
             snprintf(lib, sizeof lib, places[p], dir, n);
 #endif
             if (file_exists(lib)) {
+#ifndef _WIN32
+                char resolved[PATH_MAX];
+                if (realpath(lib, resolved) != NULL)
+                    snprintf(lib, sizeof lib, "%s", resolved);
+#endif
                 tried = 1;
                 if (try_library(lib, how))
                     return 1;
@@ -627,6 +632,10 @@ static int try_path(void)
 {
     const char *path = env_get("PATH");
     char copy[32768], candidate[8400];
+#ifndef _WIN32
+    static char seen[32][4096], real[4096];
+    int n_seen = 0;
+#endif
     char *dir, *end;
 #ifdef _WIN32
     const char delim = ';';
@@ -652,8 +661,17 @@ static int try_path(void)
         }
 #else
         snprintf(candidate, sizeof candidate, "%s/python3", dir);
-        if (access(candidate, X_OK) == 0 && try_executable(candidate, "python3 on the PATH,"))
-            return 1;
+        if (access(candidate, X_OK) == 0 && realpath(candidate, real) != NULL) {
+            int k, again = 0;
+            for (k = 0; k < n_seen; k++)
+                again |= strcmp(seen[k], real) == 0;   /* /bin and /usr/bin, one folder */
+            if (again)
+                continue;
+            if (n_seen < 32)
+                snprintf(seen[n_seen++], sizeof seen[0], "%s", real);
+            if (try_executable(candidate, "python3 on the PATH,"))
+                return 1;
+        }
 #endif
     }
     return 0;
