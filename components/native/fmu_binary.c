@@ -255,14 +255,19 @@ static void narrow(const wchar_t *w, char *out, size_t size)
     if (WideCharToMultiByte(CP_UTF8, 0, w, -1, out, (int)size, NULL, NULL) == 0)
         out[0] = '\0';
 }
-static const char *system_error(void)
+static const char *system_error(const char *path)
 {
     static char text[512];
+    char raw[512], *insert;
     DWORD code = GetLastError();
     size_t n;
-    if (FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS, NULL, code, 0, text,
-                       sizeof text, NULL) == 0)
-        snprintf(text, sizeof text, "error %lu", (unsigned long)code);
+    if (FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS, NULL, code, 0, raw,
+                       sizeof raw, NULL) == 0)
+        snprintf(raw, sizeof raw, "error %lu", (unsigned long)code);
+    if ((insert = strstr(raw, "%1")) != NULL)   /* "%1 is not a valid Win32 application" */
+        snprintf(text, sizeof text, "%.*s%s%s", (int)(insert - raw), raw, path, insert + 2);
+    else
+        snprintf(text, sizeof text, "%s", raw);
     n = strlen(text);
     while (n > 0 && (text[n - 1] == '\n' || text[n - 1] == '\r' || text[n - 1] == ' ' || text[n - 1] == '.'))
         text[--n] = '\0';
@@ -270,15 +275,19 @@ static const char *system_error(void)
 }
 static Library lib_open(const char *path, const char **why)
 {
-    wchar_t *w = widen(path);
+    wchar_t *w = widen(path), *p;
     HMODULE h = NULL;
     if (w != NULL) {
+        int full = wcschr(w, L'\\') != NULL || wcschr(w, L'/') != NULL;
+        for (p = w; *p; p++)
+            if (*p == L'/')
+                *p = L'\\';            /* LOAD_WITH_ALTERED_SEARCH_PATH wants backslashes */
         /* a full path: its dependencies (vcruntime140.dll) from its own folder */
-        h = LoadLibraryExW(w, NULL, wcschr(w, L'\\') || wcschr(w, L'/') ? LOAD_WITH_ALTERED_SEARCH_PATH : 0);
+        h = LoadLibraryExW(w, NULL, full ? LOAD_WITH_ALTERED_SEARCH_PATH : 0);
         free(w);
     }
     if (h == NULL)
-        *why = system_error();
+        *why = system_error(path);
     return h;
 }
 static void *lib_sym(Library h, const char *name) { return (void *)GetProcAddress(h, name); }
@@ -462,7 +471,7 @@ static int find_home(const char *library, int minor, char *home, size_t size)
 }
 
 #define PYF(field, name, required)                                                                 \
-    if ((*(void **)&py.field = lib_sym(h, name)) == NULL && (required)) {                         \
+    if ((*(void **)&py.field = lib_sym(h, name)) == NULL && (required) && missing == NULL) {     \
         missing = name;                                                                            \
     }
 
@@ -618,8 +627,15 @@ static int try_build_record(void)
     while (!found && fgets(line, sizeof line, f) != NULL) {
         line[strcspn(line, "\r\n")] = '\0';
         if (line[0] != '\0' && line[0] != '#') {
-            if (file_exists(line))
-                found = try_library(line, "the Python that built the FMU");
+#ifdef _WIN32
+            int here = strstr(line, ".dll") != NULL || strstr(line, ".DLL") != NULL;
+#else
+            int here = strstr(line, ".so") != NULL;
+#endif
+            if (!here)
+                note("the Python that built the FMU, %s: a library of another system", line);
+            else if (file_exists(line))
+                found = try_library(line, "the Python that built the FMU,");
             else
                 note("the Python that built the FMU, %s: not on this machine", line);
         }
@@ -642,8 +658,11 @@ static int try_path(void)
 #else
     const char delim = ':';
 #endif
-    if (path == NULL)
+    int any = 0;
+    if (path == NULL || path[0] == '\0') {
+        note("the PATH: not set");
         return 0;
+    }
     snprintf(copy, sizeof copy, "%s", path);
     for (dir = copy; dir != NULL; dir = end ? end + 1 : NULL) {
         if ((end = strchr(dir, delim)) != NULL)
@@ -655,8 +674,11 @@ static int try_path(void)
             int n;
             for (n = NEWEST_MINOR; n >= OLDEST_MINOR; n--) {
                 snprintf(candidate, sizeof candidate, "%s\\python3%d.dll", dir, n);
-                if (file_exists(candidate) && try_library(candidate, "a folder of the PATH,"))
-                    return 1;
+                if (file_exists(candidate)) {
+                    any = 1;
+                    if (try_library(candidate, "a folder of the PATH,"))
+                        return 1;
+                }
             }
         }
 #else
@@ -669,11 +691,18 @@ static int try_path(void)
                 continue;
             if (n_seen < 32)
                 snprintf(seen[n_seen++], sizeof seen[0], "%s", real);
+            any = 1;
             if (try_executable(candidate, "python3 on the PATH,"))
                 return 1;
         }
 #endif
     }
+    if (!any)
+#ifdef _WIN32
+        note("the PATH: no folder of it holds python3%d.dll to python3%d.dll", NEWEST_MINOR, OLDEST_MINOR);
+#else
+        note("the PATH: no python3 on it");
+#endif
     return 0;
 }
 
@@ -744,8 +773,11 @@ static int find_python(void)
         return 1;
     }
     env = env_get(ENV_PYTHON);
-    if (env != NULL && env[0] != '\0')
-        return try_named(env, ENV_PYTHON " =");      /* named: nothing else is tried */
+    if (env != NULL && env[0] != '\0') {
+        static char named[32768];    /* env_get's buffer is reused by the next env_get (Windows) */
+        snprintf(named, sizeof named, "%s", env);
+        return try_named(named, ENV_PYTHON " =");    /* named: nothing else is tried */
+    }
     if (try_build_record() || try_path())
         return 1;
 #ifdef _WIN32

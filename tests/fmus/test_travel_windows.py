@@ -31,8 +31,8 @@ import struct
 import subprocess
 import time
 import urllib.parse
-import zipfile
 import xml.etree.ElementTree as ET
+import zipfile
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -205,10 +205,15 @@ HOST_TIMEOUT = 600
 
 def wine_environment(prefix):
     """The whole environment handed to Wine: nothing of this process's, so no TESTBED_PYTHON (which
-    would make the DLL try that alone), no PYTHONHOME, no DISPLAY (no window can open)."""
+    would make the DLL try that alone), no PYTHONHOME, no DISPLAY (no window can open).
+
+    The locale is UTF-8: Wine converts Unix file names with the locale's character set, and in
+    the C locale the folder "a é %#" (UTF-8 on disk) would not be the one the decoded URI names.
+    """
     return {
         "PATH": "/usr/bin:/bin",
         "HOME": os.environ.get("HOME") or str(prefix.parent),
+        "LC_ALL": "C.UTF-8",
         "WINEPREFIX": str(prefix),
         "WINEDEBUG": "-all",
         "WINEDLLOVERRIDES": "mscoree,mshtml=",   # no offer to install Wine Mono or Gecko
@@ -279,8 +284,15 @@ def windows_file_uri(path):
     return "file:///Z:" + urllib.parse.quote(str(path), safe="/")
 
 
-def expectations(lines):
-    """What the host's output must show for a DLL that finds no Python; the failed ones, with the message."""
+def build_record(resources):
+    """The library named in resources/python.txt (the Python that built the FMU), or None."""
+    lines = (resources / "python.txt").read_text(encoding="utf-8").splitlines()
+    return next((line.strip() for line in lines if line.strip() and not line.startswith("#")), None)
+
+
+def expectations(lines, built_by):
+    """What the host's output ``lines`` must show for a DLL that finds no Python: the names of the
+    expectations not met. ``built_by``: the library resources/python.txt names, or None."""
     errors = [line for line in lines if line.startswith("log fmi2Error ")]
     message = errors[0] if len(errors) == 1 else ""
     checks = {
@@ -292,8 +304,9 @@ def expectations(lines):
         "the host ran to its end": lines[-1:] == ["end"],
         "exactly one message is logged at fmi2Error": len(errors) == 1,
         "it says no Python could be used": "needs a CPython 3.9 or newer" in message,
-        "the resources folder, named by the encoded URI, is found and its python.txt read":
-            "the Python that built the FMU" in message and "resource location" not in message,
+        "the resources folder, named by the encoded URI, is found": "resource location" not in message,
+        "its python.txt is read (the Python that built the FMU is tried)":
+            built_by is None or "the Python that built the FMU" in message and built_by in message,
         "it names the PATH": re.search(r"\bPATH\b", message) is not None,
         "it names the registry keys": "Software\\Python\\PythonCore" in message,
         "it names python3N.dll on the loader's search path, N = 13..9":
@@ -315,15 +328,13 @@ def test_the_win64_binary_under_wine_explains_that_it_found_no_python(fmus_dir, 
     guid = ET.parse(folder / "modelDescription.xml").getroot().get("guid")
     dll = folder / "binaries" / "win64" / f"{name}.dll"
     command = [WINE64, str(win_host), windows_path(dll), windows_file_uri(folder / "resources"), guid]
-    # The working folder is the prefix's C:, as on Windows: under Wine a drive-relative path
-    # such as python.txt's /root/... would otherwise resolve on Z:, the Unix root.
     started = time.monotonic()
-    proc = run_wine(command, wine_prefix, HOST_TIMEOUT, cwd=wine_prefix / "drive_c")
+    proc = run_wine(command, wine_prefix, HOST_TIMEOUT, cwd=tmp_path)
     took = time.monotonic() - started
     stdout = proc.stdout.decode("utf-8", errors="replace")
     stderr = proc.stderr.decode("utf-8", errors="replace")
     report = (f"win_host exited with {proc.returncode} after {took:.1f} s\n--- stdout:\n{stdout}\n"
               f"--- stderr:\n{stderr[-3000:]}")
     assert proc.returncode == 0, report
-    failed = expectations(stdout.splitlines())
+    failed = expectations(stdout.splitlines(), build_record(folder / "resources"))
     assert not failed, "not shown: " + "; ".join(failed) + "\n" + report

@@ -10,7 +10,8 @@
  * 3. prints "version: ..." (fmi2GetVersion) and "types platform: ..." (fmi2GetTypesPlatform);
  * 4. calls fmi2Instantiate (co-simulation, not visible, logging on) with a logger that prints
  *    every message as "log STATUS CATEGORY: MESSAGE", one line each, and prints
- *    "instance: NULL", or "instance: created" and, once it is freed, "instance: freed";
+ *    "instance: NULL", or "instance: created" and, once it is freed, "instance: freed"
+ *    (exits 3 if fmi2Instantiate or fmi2FreeInstance is missing);
  * 5. prints "end" and exits 0.
  *
  * The arguments are read from the wide command line (CommandLineToArgvW) and kept as UTF-8, so
