@@ -84,7 +84,7 @@ def _package():
     in the process; a copy whose files differ from the build's (edited inside the FMU)
     is imported under a name of its own, so that each FMU runs the code it carries.
     The FMU's binary puts the FMU's resources folder first on sys.path while it runs this
-    file, at every instantiation.
+    file, once per process and folder.
     \"\"\"
     resources = next(r for r in (sys.path[0], os.path.dirname(os.path.abspath(__file__)))
                      if os.path.isdir(os.path.join(r, PACKAGE)))
@@ -114,6 +114,8 @@ def _unloadable(name, err):
         raise err
 
     class Unloadable(base):
+        _unloadable = True      # the FMU's binary tries the import again at the next instantiation
+
         def __init__(self, **kwargs):
             raise ImportError(reason)
 
