@@ -879,9 +879,11 @@ static void load(void)
 }
 
 /* ------------------------------------------------------------------ instances */
+#define LIVE 0x4c49564554455354ull   /* an instance's mark while it lives ("LIVETEST") */
 typedef struct {
     PyObject *slave;
     fmi2CallbackFunctions host;
+    unsigned long long mark;         /* LIVE; 0 once freed (not where the allocator keeps its links) */
     char *name, *guid, *resources;   /* resources: the folder, decoded */
     int visible;
     int logging;                     /* the host's loggingOn */
@@ -1232,9 +1234,11 @@ static int resource_folder(const char *uri, int decode, char *out, size_t size)
 }
 
 /* ------------------------------------------------------------------ FMI 2.0 */
+/* A call on NULL or on an instance already freed (best effort: FMI leaves it undefined; the
+ * memory of a freed instance is usually still the allocator's, with its mark cleared) */
 #define BEGIN(call)                                                                                \
     Instance *c = (Instance *)component;                                                           \
-    if (c == NULL)                                                                                 \
+    if (c == NULL || c->mark != LIVE)                                                              \
         return fmi2Error;                                                                          \
     if (c->dead) {                                                                                 \
         host_log(c, fmi2Error, "logStatusError", call " refused: this instance failed before; free it"); \
@@ -1246,6 +1250,7 @@ EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
 
 static void free_instance(Instance *c)
 {
+    c->mark = 0;
     free_categories(c);
     free(c->resources);
     free(c->guid);
@@ -1312,6 +1317,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     c->guid = strdup(fmuGUID ? fmuGUID : "");
     if (functions != NULL)
         c->host = *functions;
+    c->mark = LIVE;
     c->logging = loggingOn;
     c->visible = visible;
     c->last_successful_time = NAN;
@@ -1366,8 +1372,8 @@ EXPORT void fmi2FreeInstance(fmi2Component component)
 {
     Instance *c = (Instance *)component;
     int gil;
-    if (c == NULL)
-        return;
+    if (c == NULL || c->mark != LIVE)
+        return;                      /* freed before: nothing to do (best effort, as in BEGIN) */
     gil = py.GILState_Ensure();
     drop_short_calls(c);
     if (c->strings) py.DecRef(c->strings);

@@ -444,11 +444,38 @@ def own_wine_prefix(wine_prefix, tmp_path):
     copy = subprocess.run(["cp", "-a", str(wine_prefix), str(prefix)], capture_output=True, text=True,
                           timeout=PREFIX_TIMEOUT)
     assert copy.returncode == 0, f"cannot copy the Wine prefix {wine_prefix}: {copy.stderr}"
+    server_folders = wineserver_folders(prefix)
     try:
         yield prefix
     finally:
         run_wine([WINESERVER, "-k"], prefix, PREFIX_TIMEOUT)   # this copy's wineserver, started by this test
         shutil.rmtree(prefix, ignore_errors=True)
+        for folder in server_folders:
+            remove_spent_server_folder(folder)
+
+
+def wineserver_folders(prefix):
+    """The folders where the wineserver of ``prefix`` may keep its socket and lock file: one named
+    server-<device>-<inode> of the prefix, under /tmp/.wine-<uid> (Wine's own choice) or, in
+    Debian's Wine, under the folder of /tmp that the prefix's file "wineserver" names. Each copy
+    of a prefix, a folder of its own, gets one; Wine leaves it behind with its lock file in it."""
+    info = os.stat(prefix)
+    name = f"server-{info.st_dev:x}-{info.st_ino:x}"
+    places = [Path(f"/tmp/.wine-{os.getuid()}")]
+    named = prefix / "wineserver"
+    if named.is_file() and re.fullmatch(r"wine-\w+", named.read_text().strip()):
+        places.append(Path("/tmp") / named.read_text().strip())
+    return [place / name for place in places]
+
+
+def remove_spent_server_folder(folder):
+    """Remove the folder of a wineserver that has ended, if it holds nothing but its lock file."""
+    try:
+        if {entry.name for entry in folder.iterdir()} <= {"lock"}:
+            (folder / "lock").unlink(missing_ok=True)
+            folder.rmdir()
+    except OSError:
+        pass   # not there, or not spent: nothing to tidy
 
 
 def tried(run):
