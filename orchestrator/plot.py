@@ -55,6 +55,16 @@ def plot(path, columns=(), out=None, force=False):
     if unknown:
         raise UsageError(f"{', '.join(unknown)}: not a column of {path}; columns: {', '.join(df.columns)}")
     out = Path(out) if out else Path(path).with_suffix(".png")
+    if out.suffix.lower() != ".png":
+        raise UsageError(f"--out {out}: a plot is a PNG file; give a name ending in .png")
+    if out.exists() and out.resolve() == Path(path).resolve():
+        raise UsageError(f"--out {out} is the result being plotted; a plot never replaces its input")
+    if out.is_symlink():
+        raise UsageError(f"--out {out} is a symbolic link; a plot is written only to a file of its own")
+    if out.exists() and force and out.is_file():
+        with open(out, "rb") as f:
+            if f.read(8) != b"\x89PNG\r\n\x1a\n":
+                raise UsageError(f"--out {out} exists and is not a PNG; --force replaces an earlier plot only")
     export.check_writable(out.parent, [out.name], force)
     groups = {}
     for c in columns:

@@ -231,6 +231,26 @@ def test_plot_writes_a_png_of_the_columns_asked_for(cli, tmp_path):
     assert code == 2 and "has no 'time' column" in err
 
 
+def test_plot_never_replaces_its_input_or_a_file_that_is_not_a_png(cli, tmp_path):
+    run(cli, tmp_path, "small-step", "--stop-time", "0.5")
+    result = tmp_path / "small-step.csv"
+    before = result.read_bytes()
+    code, _, err = cli("plot", str(result), "--out", str(result), "--force")
+    assert code == 2 and "a plot is a PNG file" in err
+    code, _, err = cli("plot", str(result), "--out", str(tmp_path / "same.png"), "--force")
+    assert code == 0
+    (tmp_path / "notes.png").write_text("my notes, not a picture\n")
+    code, _, err = cli("plot", str(result), "--out", str(tmp_path / "notes.png"), "--force")
+    assert code == 2 and "is not a PNG; --force replaces an earlier plot only" in err
+    assert (tmp_path / "notes.png").read_text() == "my notes, not a picture\n"
+    other = tmp_path / "elsewhere.txt"
+    other.write_text("keep me\n")
+    (tmp_path / "link.png").symlink_to(other)
+    code, _, err = cli("plot", str(result), "--out", str(tmp_path / "link.png"), "--force")
+    assert code == 2 and "is a symbolic link" in err and other.read_text() == "keep me\n"
+    assert result.read_bytes() == before
+
+
 def test_build_and_validate(tmp_path, capsys):
     from antenna_testbed.components.build import MODELS
     from antenna_testbed.orchestrator.system import PACKAGES, read_ssp
