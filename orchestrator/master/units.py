@@ -2,6 +2,7 @@
 its fast functions found, freed."""
 
 import math
+import os
 import re
 from pathlib import Path
 
@@ -48,11 +49,16 @@ class _Unit:
             self.unzipdir = extract(str(fmu_path), unzipdir=str(Path(workdir) / name))
         except Exception as err:
             raise MasterError(f"{name}: {where} cannot be unpacked ({err}); rebuild it with 'testbed build'") from None
+        cwd = os.getcwd()
         try:
             self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                                  modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         except Exception as err:  # a missing or unloadable binary
             raise MasterError(f"{name}: the binary of {where} cannot be loaded ({err})") from None
+        finally:
+            # fmpy changes into the binary's folder to load it and does not change back when the
+            # load fails: the process would be left in a folder about to be deleted
+            os.chdir(cwd)
         mark = len(messages)
         try:
             self.fmu.instantiate(callbacks=callbacks, loggingOn=True)

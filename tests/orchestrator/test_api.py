@@ -1,6 +1,9 @@
 """The Python API (orchestrator.api): what a script gets, and what it is refused."""
 
+import io
 import math
+import os
+import zipfile
 
 import numpy as np
 import pytest
@@ -97,3 +100,28 @@ def test_a_frequency_response_gives_the_bandwidth_and_a_bode_plot(ssp, tmp_path)
     assert df.magnitude_db.iloc[0] > -0.5 and df.phase_deg.is_monotonic_decreasing
     png = bode.plot(tmp_path / "bode.png")
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_after_a_binary_that_cannot_load_the_next_run_works(ssp, tmp_path, monkeypatch):
+    """fmpy changes into an FMU's binary folder to load it and, when the load fails, stays there:
+    a folder the master deletes with the run. The next run must not inherit that."""
+    broken = tmp_path / "broken.ssp"
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(broken, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "resources/Backlash.fmu":
+                with zipfile.ZipFile(io.BytesIO(data)) as fin:
+                    buf = io.BytesIO()
+                    with zipfile.ZipFile(buf, "w") as fout:
+                        for member in fin.infolist():
+                            body = fin.read(member.filename)
+                            if member.filename == "binaries/linux64/Backlash.so":
+                                body = b"\x7fELF" + b"\0" * 100
+                            fout.writestr(member, body)
+                data = buf.getvalue()
+            zout.writestr(item, data)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(errors.TestbedError, match="the binary of .* cannot be loaded"):
+        api.run("small-step", system=broken)
+    assert os.getcwd() == str(tmp_path)
+    assert api.run("small-step", system=ssp).figures()
