@@ -72,7 +72,7 @@ class FolderLock:
             return self
         path = self.folder / LOCK
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = open_no_follow(path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as err:
             raise ExportError(f"cannot lock results folder {self.folder}: {err.strerror}") from None
         try:
@@ -96,6 +96,19 @@ class FolderLock:
             os.ftruncate(held[0], 0)
             fcntl.flock(held[0], fcntl.LOCK_UN)
             os.close(held[0])
+
+
+def open_no_follow(path, flags, mode=0o644):
+    """``os.open`` of a file the project writes, never through a symbolic link: ExportError
+    naming the link (a link in a results folder would have the write land in another file)."""
+    try:
+        return os.open(path, flags | getattr(os, "O_NOFOLLOW", 0), mode)
+    except OSError as err:
+        if os.path.islink(path):
+            raise ExportError(f"{path} is a symbolic link (to {os.readlink(path)}); the files this project "
+                              f"writes are never written through a link: remove it, or write elsewhere "
+                              f"(--out)") from None
+        raise
 
 
 def _temporary(path):

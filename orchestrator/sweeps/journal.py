@@ -8,10 +8,12 @@ interruption is ignored (its run is run again).
 
 import json
 import math
+import os
 
 import numpy as np
 
 from antenna_testbed.orchestrator.errors import InputFileError, UsageError
+from antenna_testbed.orchestrator.export import open_no_follow
 
 FORMAT = 1
 
@@ -73,9 +75,10 @@ class Journal:
     def open(self, fresh):
         """Start appending (a fresh journal gets its header first)."""
         if fresh or not self.path.is_file():
-            with open(self.path, "w", encoding="utf-8") as f:
+            fd = open_no_follow(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
                 f.write(json.dumps(self.header()) + "\n")
-        self._file = open(self.path, "a", encoding="utf-8")
+        self._file = os.fdopen(open_no_follow(self.path, os.O_WRONLY | os.O_APPEND), "a", encoding="utf-8")
         return self
 
     def append(self, result):

@@ -326,3 +326,15 @@ def test_validate_names_a_binary_that_cannot_load_and_why(fmus_dir, tmp_path, ca
     line = next(line for line in out.splitlines() if "RateLoop.fmu" in line)
     assert said in line, line
     assert out.count("no problems") == 3                     # the other three are fine
+
+
+def test_a_lock_file_that_is_a_symbolic_link_is_refused_and_its_target_kept(cli, tmp_path):
+    other = tmp_path / "precious.txt"
+    other.write_text("keep me\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".testbed.lock").symlink_to(other)
+    code, _, err = cli("run", "small-step", "--out", str(out), "--quiet")
+    assert code == 2 and ".testbed.lock is a symbolic link" in err, err
+    assert other.read_text() == "keep me\n"
+    assert sorted(p.name for p in out.iterdir()) == [".testbed.lock"]

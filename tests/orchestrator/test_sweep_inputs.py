@@ -202,3 +202,14 @@ def test_the_help_is_plain_text_with_examples_that_parse(capsys):
     text = capsys.readouterr().out
     assert "``" not in text and "::" not in text
     assert "Plant.encoder_resolution=0 --loop position" in text
+
+
+def test_a_journal_that_is_a_symbolic_link_is_refused_and_its_target_kept(fmus_dir, results, tmp_path, capsys):
+    other = tmp_path / "precious.txt"
+    other.write_text("keep me\n")
+    journal = results / "sweep-small-step.journal.jsonl"
+    journal.symlink_to(other)
+    got = main(["--fmus", str(fmus_dir), "sweep", *GOOD, "--out", str(results), "--quiet", "--force", "--serial"])
+    err = capsys.readouterr().err
+    assert got != 0 and f"{journal} is a symbolic link" in err, err
+    assert other.read_text() == "keep me\n"
