@@ -453,6 +453,9 @@ def read_ssp(path):
                                           f"inside the package; an FMU must lie in the package itself")
                 if source not in z.namelist():
                     raise SystemFileError(f"{path}: component {name} refers to {source}, which is not in the package")
+                if name in components:
+                    raise SystemFileError(f"{path}: two components are named {name!r}; allowed: one component "
+                                          f"of each name")
                 components[name] = source
                 params[name] = {}
                 table = parameters.table(name) if name in parameters.PARAMETERS else {}
@@ -497,17 +500,36 @@ def read_ssp(path):
                         guids[f.get("component")] = f.get("guid")
             step = SAMPLE_TIME
             for m in ssd.iter(_q("osp", "FixedStepMaster")):  # older packages
-                step = float(m.get("stepSize"))
+                step = _seconds(path, "osp:FixedStepMaster stepSize", m.get("stepSize"), positive=True)
             de = ssd.find("ssd:DefaultExperiment", NS)
             if de is not None:
                 for m in de.iter(_q("osp", "FixedStepAlgorithm")):
-                    step = float(m.get("baseStepSize"))
-            start = float(de.get("startTime", 0.0)) if de is not None else 0.0
-            stop = float(de.get("stopTime", 10.0)) if de is not None else 10.0
+                    step = _seconds(path, "osp:FixedStepAlgorithm baseStepSize", m.get("baseStepSize"), positive=True)
+            start = _seconds(path, "DefaultExperiment startTime", de.get("startTime", "0")) if de is not None else 0.0
+            stop = _seconds(path, "DefaultExperiment stopTime", de.get("stopTime", "10")) if de is not None else 10.0
+            for a, ac, b, bc in conns:
+                for element, connector in ((a, ac), (b, bc)):
+                    if element not in components:
+                        raise SystemFileError(f"{path}: a connection {a}.{ac} -> {b}.{bc} names the element "
+                                              f"{element!r}, which is not a component of the system; "
+                                              f"components: {', '.join(components)}")
     except (zipfile.BadZipFile, KeyError, ET.ParseError, AttributeError, TypeError) as err:
         raise SystemFileError(f"{path} is not a valid SSP package ({err}); rebuild it with 'testbed build'") from None
     return System(components, conns, params, step, start, stop, inputs, set_name, starts, guids,
                   sysel.get("description") or "")
+
+
+def _seconds(path, what, raw, positive=False):
+    """The time ``raw`` (text of an SSD attribute), in s; SystemFileError naming it when it is not a
+    finite number (or, ``positive``, not more than 0)."""
+    try:
+        value = float(raw)
+    except (TypeError, ValueError):
+        value = None
+    if value is None or not math.isfinite(value) or (positive and value <= 0) or "_" in str(raw):
+        allowed = "a finite number of seconds" + (", more than 0" if positive else "")
+        raise SystemFileError(f"{path}: {what} = {raw!r} is not allowed; allowed: {allowed}")
+    return value
 
 
 def _inside(source):

@@ -184,6 +184,22 @@ CASES = [
      "'forty' is not an integer"),
     ("ssv-unknown-name", lambda c: c.run("small-step", fmus=c.ssv("RateLoop", 'name="k_rate"', 'name="k_rat"')),
      "names 'k_rat', which is neither a parameter nor an input of RateLoop"),
+    ("ssp-connection-to-nothing", lambda c: c.run("small-step", fmus=c.package(
+        lambda n, d: d.replace(b'endElement="RateLoop" endConnector="rate_command"',
+                               b'endElement="RateLop" endConnector="rate_command"') if n == "SystemStructure.ssd" else d)),
+     "names the element 'RateLop', which is not a component of the system"),
+    ("ssp-step-zero", lambda c: c.run("small-step", fmus=c.package(
+        lambda n, d: d.replace(b'baseStepSize="0.005"', b'baseStepSize="0"') if n == "SystemStructure.ssd" else d)),
+     "osp:FixedStepAlgorithm baseStepSize = '0' is not allowed; allowed: a finite number of seconds, more than 0"),
+    ("ssp-step-nan", lambda c: c.run("small-step", fmus=c.package(
+        lambda n, d: d.replace(b'baseStepSize="0.005"', b'baseStepSize="nan"') if n == "SystemStructure.ssd" else d)),
+     "baseStepSize = 'nan' is not allowed"),
+    ("ssp-step-text", lambda c: c.run("small-step", fmus=c.package(
+        lambda n, d: d.replace(b'baseStepSize="0.005"', b'baseStepSize="5 ms"') if n == "SystemStructure.ssd" else d)),
+     "baseStepSize = '5 ms' is not allowed"),
+    ("ssp-two-components-of-one-name", lambda c: c.run("small-step", fmus=c.package(
+        lambda n, d: d.replace(b'<ssd:Component name="PositionController"', b'<ssd:Component name="Plant"')
+        if n == "SystemStructure.ssd" else d)), "two components are named 'Plant'"),
     ("ssp-stale-guid", lambda c: c.run("small-step", fmus=c.package(
         lambda n, d: d.replace(b'guid="', b'guid="0') if n == "SystemStructure.ssd" else d)),
      "the FMU is stale or was replaced; rebuild the package with 'testbed build'"),
