@@ -244,6 +244,11 @@ class Run:
         return self.path
 
 
+def _number(value):
+    """True for an int or a float, not a bool (True is no number of seconds) nor a string."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_size=None, system=DEFAULT_SYSTEM,
         save_to=None, name=None, force=False, fmt="csv", progress=None):
     """Run ``scenario`` through the FMUs of ``system`` (an SSP package) and return a ``Run``.
@@ -260,9 +265,11 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
     s = scenario_of(scenario)
     if master not in MASTERS:
         raise UsageError(f"master {master!r} is not allowed; allowed: {', '.join(MASTERS)}")
-    if stop_time is not None and not (isinstance(stop_time, (int, float)) and math.isfinite(stop_time)
-                                      and stop_time > 0):
+    if stop_time is not None and not (_number(stop_time) and math.isfinite(stop_time) and stop_time > 0):
         raise UsageError(f"stop time {stop_time!r} must be a positive number of seconds")
+    if step_size is not None and not (_number(step_size) and math.isfinite(step_size) and step_size > 0):
+        raise UsageError(f"communication step {step_size!r} is not allowed; allowed: a number of seconds, 1e-6 to 1 "
+                         f"(None: the package's)")
     overrides = nested(params)
     values = merged(s.params, overrides)
     stop = s.stop_time if stop_time is None else float(stop_time)

@@ -426,7 +426,7 @@ def fake_python(tmp_path_factory):
 def place(dll, folder):
     """Copy the fake ``dll`` into ``folder`` (made if needed), under its name; the copy's path."""
     folder.mkdir(parents=True, exist_ok=True)
-    return Path(shutil.copy2(dll, folder / "python3x.dll"))
+    return Path(shutil.copy2(dll, folder / dll.name))
 
 
 @pytest.fixture
