@@ -66,8 +66,9 @@ class Journal:
                 rec = json.loads(line)
             except json.JSONDecodeError:
                 continue        # a line cut by the interruption: that run is run again
+            # (so is a record that is not one: no index, another status, metrics that are no mapping)
             if isinstance(rec, dict) and isinstance(rec.get("index"), int) and 0 <= rec["index"] < self.runs \
-                    and rec.get("status") in ("ok", "failed"):
+                    and rec.get("status") in ("ok", "failed") and isinstance(rec.get("metrics", {}), dict):
                 rec["metrics"] = {k: (math.nan if v is None else v) for k, v in rec.get("metrics", {}).items()}
                 done[rec["index"]] = rec
         return done

@@ -184,10 +184,14 @@ def test_an_interrupted_sweep_keeps_its_runs_and_resumes_exactly_the_rest(fmus_d
     journal = tmp_path / "steps.journal.jsonl"
     lines = journal.read_text().splitlines(keepends=True)
     journal.write_text("".join(lines[:-1]) + lines[-1][:40])
+    # and a record whose metrics are no mapping (edited by hand, another tool's): run again too
+    rec = json.loads(lines[1])
+    journal.write_text(lines[0] + json.dumps(dict(rec, metrics=[1, 2])) + "\n" + "".join(lines[2:-1])
+                       + lines[-1][:40])
     ran = []
     resumed = Sweep(STEPS, fmus=fmus_dir, out=tmp_path)
     results = resumed.run("serial", resume=True, progress=lambda done, total, failed: ran.append((done, total)))
-    assert ran == [(1, 3), (2, 3), (3, 3)] and resumed.ran == 3 and resumed.from_journal == 1
+    assert ran == [(1, 4), (2, 4), (3, 4), (4, 4)] and resumed.ran == 4 and resumed.from_journal == 0
     same(metrics(results), metrics(fresh))
     assert json.loads((tmp_path / "steps.json").read_text())["complete"] and not journal.exists()
 
