@@ -40,6 +40,15 @@ class Param:
         return to_display(self.value, self.unit, self.display_unit)
 
 
+def number(value):
+    """``float(value)`` for a number as people type it. Python's float() also takes its own literal
+    syntax, digit separators included ('1_0' is 10), which no spreadsheet or user means:
+    a string with '_' raises ValueError, as any other text that is no number."""
+    if isinstance(value, str) and "_" in value:
+        raise ValueError(f"could not convert string to float: {value!r}")
+    return float(value)
+
+
 def to_display(value, unit, display_unit):
     """An SI value in its display unit: degrees (deg/s, ...) for an angle shown in degrees."""
     if display_unit and display_unit != unit and unit.startswith("rad"):
@@ -293,7 +302,7 @@ def check(component, name, value):
             return bool(value)
         raise ParameterError(f"{component}.{name} = {value!r} is not a Boolean; allowed: true, false (or 1, 0)")
     try:
-        x = float(value)
+        x = number(value)
     except (TypeError, ValueError):
         raise ParameterError(f"{component}.{name} = {value!r} is not a number") from None
     if not math.isfinite(x):

@@ -267,7 +267,7 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
         raise UsageError(f"master {master!r} is not allowed; allowed: {', '.join(MASTERS)}")
     if stop_time is not None and not (_number(stop_time) and math.isfinite(stop_time) and stop_time > 0):
         raise UsageError(f"stop time {stop_time!r} must be a positive number of seconds")
-    if step_size is not None and not (_number(step_size) and math.isfinite(step_size) and step_size > 0):
+    if step_size is not None and not _number(step_size):       # its range: the master's (MasterError)
         raise UsageError(f"communication step {step_size!r} is not allowed; allowed: a number of seconds, 1e-6 to 1 "
                          f"(None: the package's)")
     overrides = nested(params)

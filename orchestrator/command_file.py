@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from antenna_testbed.components.parameters import number
 from antenna_testbed.components.units import DEG
 from antenna_testbed.orchestrator.errors import InputFileError
 
@@ -84,7 +85,7 @@ def _cells(line, sep):
 def _number(cell, decimal_comma):
     if decimal_comma:
         cell = cell.replace(",", ".")
-    return float(cell)
+    return number(cell)
 
 
 def _header_units(path, cells):

@@ -103,7 +103,7 @@ def open_no_follow(path, flags, mode=0o644):
     naming the link (a link in a results folder would have the write land in another file)."""
     try:
         return os.open(path, flags | getattr(os, "O_NOFOLLOW", 0), mode)
-    except OSError as err:
+    except OSError:
         if os.path.islink(path):
             raise ExportError(f"{path} is a symbolic link (to {os.readlink(path)}); the files this project "
                               f"writes are never written through a link: remove it, or write elsewhere "

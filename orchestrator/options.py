@@ -29,7 +29,7 @@ def parse_sets(items):
         value = raw
         if p.kind == "Real":
             try:
-                value = float(raw)
+                value = parameters.number(raw)
             except ValueError:
                 raise UsageError(f"--set {item!r}: {raw!r} is not a number") from None
             if not math.isfinite(value):

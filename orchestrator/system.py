@@ -426,7 +426,7 @@ def _value(el, where):
                                           f"true, false")
                 return low in ("true", "1")
             try:
-                value = int(raw) if tag == "Integer" else float(raw)
+                value = int(raw) if tag == "Integer" and "_" not in raw else parameters.number(raw)
             except ValueError:
                 raise SystemFileError(f"{where}: parameter {name!r} = {raw!r} is not {'an integer' if tag == 'Integer' else 'a number'}") from None
             if tag == "Real" and not math.isfinite(value):
@@ -564,7 +564,7 @@ def _parse_starts(src, items):
         if name not in inputs:
             raise UsageError(f"--start {item!r}: {comp} has no input {name!r}; allowed: {', '.join(inputs)}")
         try:
-            value = float(raw)
+            value = parameters.number(raw)
         except ValueError:
             raise UsageError(f"--start {item!r}: {raw!r} is not a number") from None
         if not math.isfinite(value):

@@ -72,6 +72,7 @@ CASES = [
     ("cli-set-unknown-parameter", lambda c: c.run("small-step", "--set", "RateLoop.kp=1"),
      "unknown parameter 'kp' of RateLoop; allowed: k_rate, k_rp"),
     ("cli-set-not-a-number", lambda c: c.run("small-step", "--set", "RateLoop.k_rate=fast"), "'fast' is not a number"),
+    ("cli-set-digit-separator", lambda c: c.run("small-step", "--set", "RateLoop.k_rate=1_0"), "'1_0' is not a number"),
     ("cli-set-nan", lambda c: c.run("small-step", "--set", "RateLoop.k_rate=nan"), "'nan' is not finite"),
     ("cli-set-inf", lambda c: c.run("small-step", "--set", "Plant.J_a=inf"), "'inf' is not finite"),
     ("cli-set-out-of-range", lambda c: c.run("small-step", "--set", "Backlash.countertorque_ratio=0.3"),
@@ -127,6 +128,7 @@ CASES = [
     ("cmd-binary", lambda c: c.run("command", c.file("bin.csv", b"\x00\x01\x02PK\x03\x04" * 20)),
      "is not a text file (it holds NUL bytes)"),
     ("cmd-empty", lambda c: c.run("command", c.file("empty.csv", "")), "has no rows"),
+    ("cmd-digit-separator", lambda c: c.run("command", c.file("sep.csv", "time,value\n0,0\n1,1_0\n")), "1_0"),
     ("cmd-header-only", lambda c: c.run("command", c.file("hdr.csv", "time,value\r\n")), "has no rows"),
     ("cmd-one-column", lambda c: c.run("command", c.file("one.csv", "time,value\n0,0\n1\n")),
      "line 3: 1 value; expected 2"),
@@ -167,6 +169,9 @@ CASES = [
     ("ssp-parameter-set-outside", lambda c: c.run("small-step", fmus=c.package(
         lambda n, d: d.replace(b'source="resources/Plant.ssv"', b'source="../Plant.ssv"')
         if n == "SystemStructure.ssd" else d)), "is not a path inside the package"),
+    ("ssv-digit-separator", lambda c: c.run("small-step", fmus=c.ssv("RateLoop", 'name="k_rate">\n      <ssv:Real value="1.2"',
+                                                                    'name="k_rate">\n      <ssv:Real value="1_2"')),
+     "parameter 'k_rate' = '1_2' is not a number"),
     ("ssv-not-a-number", lambda c: c.run("small-step", fmus=c.ssv("RateLoop", 'name="k_rate">\n      <ssv:Real value="1.2"',
                                                                     'name="k_rate">\n      <ssv:Real value="abc"')),
      "parameter 'k_rate' = 'abc' is not a number"),

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from antenna_testbed.components import parameters
-from antenna_testbed.components.parameters import COMPONENTS, SAMPLE_TIME, from_display, to_display
+from antenna_testbed.components.parameters import COMPONENTS, SAMPLE_TIME, from_display, number, to_display
 from antenna_testbed.components.units import DEG
 from antenna_testbed.orchestrator import scenarios
 from antenna_testbed.orchestrator.errors import InputFileError, UsageError
@@ -87,7 +87,7 @@ def display_value(key, raw, src):
         if isinstance(raw, bool) or not isinstance(raw, (int, float, str)):
             raise src.error(f"{key} = {raw!r} is not a number; allowed: {allowed(p)}")
         try:
-            value = float(raw)
+            value = number(raw)
         except ValueError:
             raise src.error(f"{key} = {raw!r} is not a number; allowed: {allowed(p)}") from None
         if p.kind == "Integer" and value.is_integer():
@@ -385,7 +385,7 @@ def _option(option, item, forms):
 
 def _text_number(text, what, src):
     try:
-        x = float(text)
+        x = number(text)
     except ValueError:
         raise src.error(f"{what} {text!r} is not a number; allowed: a finite number") from None
     if not math.isfinite(x):

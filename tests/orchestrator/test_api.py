@@ -81,7 +81,7 @@ def test_a_command_profile_is_a_scenario(ssp):
     (lambda ssp: api.run("small-step", stop_time=True, system=ssp), UsageError, "stop time True must be"),
     (lambda ssp: api.run("small-step", step_size="0.005", system=ssp), UsageError,
      "communication step '0.005' is not allowed; allowed: a number of seconds"),
-    (lambda ssp: api.run("small-step", step_size=math.nan, system=ssp), UsageError, "communication step nan"),
+    (lambda ssp: api.run("small-step", step_size=math.nan, system=ssp), errors.TestbedError, "communication step nan"),
     (lambda ssp: api.run("small-step", system=ssp.parent / "none.ssp"), errors.TestbedError, "none.ssp"),
     (lambda ssp: api.command([0, 2, 1], [0, 1, 1]), InputFileError, "time 1 s at point 2 comes before"),
     (lambda ssp: api.command([0, 1], [0, math.nan]), InputFileError, "point 1 (1 s, nan) is not finite"),
