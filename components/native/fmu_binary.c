@@ -533,7 +533,8 @@ static int try_library(const char *path, const char *how)
     if (!lib_path(h, real, sizeof real))
         snprintf(real, sizeof real, "%s", path);
     if (minor < OLDEST_MINOR) {
-        note("%s %s: Python %.12s, older than 3.%d", how, real, py.GetVersion(), OLDEST_MINOR);
+        note("%s %s: Python %.*s, older than 3.%d", how, real, (int)strcspn(py.GetVersion(), " \n"),
+             py.GetVersion(), OLDEST_MINOR);
         lib_close(h);
         return 0;
     }
@@ -548,7 +549,7 @@ static int try_library(const char *path, const char *how)
         lib_close(h);
         return 0;
     }
-    snprintf(chosen, sizeof chosen, "%s (%s)", real, how);
+    snprintf(chosen, sizeof chosen, "%s (%.*s)", real, (int)strcspn(how, ",:"), how);
     return 1;
 }
 
@@ -679,6 +680,12 @@ static int try_path(void)
     for (dir = copy; dir != NULL; dir = end ? end + 1 : NULL) {
         if ((end = strchr(dir, delim)) != NULL)
             *end = '\0';
+#ifdef _WIN32
+        if (dir[0] == '"' && strlen(dir) > 1 && dir[strlen(dir) - 1] == '"') {
+            dir[strlen(dir) - 1] = '\0';    /* "C:\Program Files\Python311" */
+            dir++;
+        }
+#endif
         if (dir[0] == '\0')
             continue;
 #ifdef _WIN32
@@ -777,7 +784,8 @@ static int find_python(void)
             return 0;
         }
         if (minor_of(py.GetVersion()) < OLDEST_MINOR) {
-            note("the Python in this process is %.12s, older than 3.%d", py.GetVersion(), OLDEST_MINOR);
+            note("the Python in this process is %.*s, older than 3.%d", (int)strcspn(py.GetVersion(), " \n"),
+                 py.GetVersion(), OLDEST_MINOR);
             return 0;
         }
         snprintf(chosen, sizeof chosen, "the Python of this process");
@@ -867,7 +875,8 @@ static void load(void)
     if (text) py.DecRef(text);
     if (key) py.DecRef(key);
     if (bridge_instantiate == NULL || bridge_call == NULL)
-        note("the Python found, %s, cannot run this FMU's bridge code", chosen);
+        note("fmi2Instantiate failed: the Python found, %s, cannot run this FMU's bridge code (its standard "
+             "library is incomplete or of another version)", chosen);
     if (py.Err_Occurred())
         py.Err_Clear();
     if (res) py.DecRef(res);
