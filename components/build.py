@@ -27,6 +27,7 @@ the places they look.
 
 import hashlib
 import json
+import os
 import re
 import subprocess
 import sys
@@ -348,7 +349,7 @@ def build_fmu(model, dest, start_values=None, binaries=None, design=None):
         (resources / "slavemodule.txt").write_text(entry)
         (resources / "python.txt").write_text(_python_record())
         description = _model_description(model, resources, package, guid)
-        part = dest / f".{model}.fmu.part"
+        part = _part(dest / f"{model}.fmu")
         try:
             with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
                 z.writestr("modelDescription.xml", description)
@@ -363,6 +364,17 @@ def build_fmu(model, dest, start_values=None, binaries=None, design=None):
             part.unlink(missing_ok=True)
             raise
     return final
+
+
+def _part(path):
+    """A new file beside ``path`` under a name of its own (two builds into one folder at once never
+    share it), with the permissions a new file gets (mkstemp's are private)."""
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)
+    os.close(fd)
+    return Path(name)
 
 
 def _python_record():

@@ -334,7 +334,9 @@ def write_ssp(system, fmu_files, path):
 
     path = Path(path)
     mds = {c: read_model_description(str(fmu_files[c])) for c in system.components}
-    tmp = path.with_name(path.name + ".part")
+    from antenna_testbed.orchestrator.export import _temporary
+
+    tmp = _temporary(path)
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("SystemStructure.ssd", _xml_bytes(ssd_xml(system, mds)))

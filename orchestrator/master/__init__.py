@@ -142,6 +142,10 @@ class Master:
                 z.extractall(Path(self._workdir) / "ssp")
         except zipfile.BadZipFile as err:
             raise SystemFileError(f"{self.ssp} is not a valid SSP package ({err})") from None
+        except OSError as err:           # the temporary folder, not the package
+            raise MasterError(f"{self.ssp} cannot be unpacked into the temporary folder {self._workdir}: "
+                              f"{err.strerror or err}; free space there, or set TMPDIR to a folder with room "
+                              f"and write access") from None
         self._check_components(overrides)
         for name, source in self.system.components.items():
             self.units[name] = _Unit(name, Path(self._workdir) / "ssp" / source, self._workdir, cb, self.messages,

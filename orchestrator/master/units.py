@@ -47,6 +47,10 @@ class _Unit:
         self.vars = {v.name: v for v in self.md.modelVariables}
         try:
             self.unzipdir = extract(str(fmu_path), unzipdir=str(Path(workdir) / name))
+        except OSError as err:           # the temporary folder, not the FMU
+            raise MasterError(f"{name}: {where} cannot be unpacked into the temporary folder {workdir}: "
+                              f"{err.strerror or err}; free space there, or set TMPDIR to a folder with room "
+                              f"and write access") from None
         except Exception as err:
             raise MasterError(f"{name}: {where} cannot be unpacked ({err}); rebuild it with 'testbed build'") from None
         cwd = os.getcwd()

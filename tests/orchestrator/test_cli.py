@@ -1,6 +1,8 @@
 """The testbed command: scenarios end to end, and bad input refused with a clear message."""
 
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -338,3 +340,33 @@ def test_a_lock_file_that_is_a_symbolic_link_is_refused_and_its_target_kept(cli,
     assert code == 2 and ".testbed.lock is a symbolic link" in err, err
     assert other.read_text() == "keep me\n"
     assert sorted(p.name for p in out.iterdir()) == [".testbed.lock"]
+
+
+def test_two_builds_into_one_folder_at_once_both_succeed(tmp_path):
+    """Each build writes its FMUs and packages under temporary names of its own and renames them into
+    place: two at once (two terminals, two CI jobs) never take each other's half-written file."""
+    cmd = [sys.executable, "-m", "antenna_testbed.orchestrator", "--fmus", str(tmp_path), "build"]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=900) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [err[-2000:] for _, err in outs]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [f"{m}.fmu" for m in ("Backlash", "LQGRateLoop", "Plant", "PositionController", "RateLoop", "Wind")]
+        + ["testbed-lqg.ssp", "testbed-wind.ssp", "testbed.ssp"])             # no .part left behind
+    assert main(["--fmus", str(tmp_path), "validate"]) == 0
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("unshare") is None,
+                    reason="a full temporary folder is a tmpfs mounted in a mount namespace (root, unshare)")
+@pytest.mark.parametrize("room, said", [(0.3, "testbed.ssp cannot be unpacked into the temporary folder"),
+                                        (1.6, ".fmu in the package cannot be unpacked into the temporary folder")])
+def test_a_full_temporary_folder_is_named_with_the_fix(ssp, tmp_path, room, said):
+    """The remedy for a full TMPDIR is room, not a rebuild of the FMUs."""
+    folder = tmp_path / "tmpfs"
+    folder.mkdir()
+    size = int(ssp.stat().st_size * room) // 1024
+    run = (f"mount -t tmpfs -o size={size}k tmpfs '{folder}' && TMPDIR='{folder}' '{sys.executable}' -m "
+           f"antenna_testbed.orchestrator run small-step --system '{ssp}' --out '{tmp_path / 'out'}' --quiet")
+    proc = subprocess.run(["unshare", "-m", "sh", "-c", run], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert said in proc.stderr and "No space left on device; free space there, or set TMPDIR" in proc.stderr
+    assert "rebuild" not in proc.stderr
