@@ -437,6 +437,23 @@ def _value(el, where):
     raise SystemFileError(f"{where}: parameter {el.get('name')!r} has no Real, Integer or Boolean value")
 
 
+def _as_parameter(el, value, p, where):
+    """An SSV value of the parameter ``p`` in its SI unit: its type must be the parameter's (an
+    ssv:Boolean is no Real), and a unit other than the SI one is converted when it is the
+    parameter's display unit (SSP 1.0: a value is in the unit it names), else refused."""
+    tag = next(t for t in ("Real", "Integer", "Boolean") if el.find(f"ssv:{t}", NS) is not None)
+    if tag != p.kind:
+        raise SystemFileError(f"{where}: parameter {p.name!r} is {p.kind}, but its value is an ssv:{tag}; allowed: "
+                              f"ssv:{p.kind}")
+    unit = el.find(f"ssv:{tag}", NS).get("unit")
+    if unit is None or tag != "Real" or unit == (p.unit or "1"):
+        return value
+    if p.display_unit and unit == p.display_unit:
+        return parameters.from_display(value, p.unit, p.display_unit)
+    allowed = " or ".join(u for u in (p.unit or "1", p.display_unit) if u)
+    raise SystemFileError(f"{where}: parameter {p.name!r} = {value!r} is given in {unit!r}; allowed: {allowed}")
+
+
 def read_ssp(path):
     """Read the system from an SSP package; returns a System (sources relative to the package)."""
     path = Path(path)
@@ -474,6 +491,7 @@ def read_ssp(path):
                         value = _value(p, file)
                         # names of the parameter table are parameters; others are start values of inputs
                         if table and pname in table:
+                            value = _as_parameter(p, value, table[pname], file)
                             try:
                                 params[name][pname] = parameters.check(name, pname, value)
                             except parameters.ParameterError as err:

@@ -172,6 +172,12 @@ CASES = [
     ("ssv-digit-separator", lambda c: c.run("small-step", fmus=c.ssv("RateLoop", 'name="k_rate">\n      <ssv:Real value="1.2"',
                                                                     'name="k_rate">\n      <ssv:Real value="1_2"')),
      "parameter 'k_rate' = '1_2' is not a number"),
+    ("ssv-boolean-for-a-real", lambda c: c.run("small-step", fmus=c.ssv(
+        "RateLoop", '<ssv:Real value="1.2" unit="1" />', '<ssv:Boolean value="true" />')),
+     "parameter 'k_rate' is Real, but its value is an ssv:Boolean; allowed: ssv:Real"),
+    ("ssv-value-in-another-unit", lambda c: c.run("small-step", fmus=c.ssv(
+        "PositionController", '<ssv:Real value="0.024434609527920613" unit="rad/s" />',
+        '<ssv:Real value="1.4" unit="rpm" />')), "parameter 'v_max' = 1.4 is given in 'rpm'; allowed: rad/s or deg/s"),
     ("ssv-not-a-number", lambda c: c.run("small-step", fmus=c.ssv("RateLoop", 'name="k_rate">\n      <ssv:Real value="1.2"',
                                                                     'name="k_rate">\n      <ssv:Real value="abc"')),
      "parameter 'k_rate' = 'abc' is not a number"),

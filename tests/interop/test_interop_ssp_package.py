@@ -209,3 +209,20 @@ def test_a_component_source_outside_the_package_is_refused(ssp, tmp_path, source
             out.writestr(item, data)
     with pytest.raises(SystemFileError, match="not a path inside the package"):
         read_ssp(bad)
+
+
+def test_an_ssv_value_in_the_parameters_display_unit_is_converted(ssp, tmp_path):
+    """SSP 1.0: a parameter value is in the unit its element names. A set written by another tool in
+    degrees (deg/s) gives the same SI value as the package's own in rad/s."""
+    from antenna_testbed.orchestrator.system import read_ssp
+
+    other = tmp_path / "deg.ssp"
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(other, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "resources/PositionController.ssv":
+                data = data.replace(b'<ssv:Real value="0.024434609527920613" unit="rad/s" />',
+                                    b'<ssv:Real value="1.1" unit="deg/s" />')
+            zout.writestr(item, data)
+    assert read_ssp(other).parameters["PositionController"]["v_max"] == 1.1 * DEG
+    assert read_ssp(ssp).parameters["PositionController"]["v_max"] == 0.024434609527920613
