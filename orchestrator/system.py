@@ -464,9 +464,14 @@ def read_ssp(path):
             ssd = ET.fromstring(z.read("SystemStructure.ssd"))
             sysel = ssd.find("ssd:System", NS)
             components, params, starts = {}, {}, {}
+            units = {}          # (component, connector) -> unit of its ssc:Real
             set_name = PARAMETER_SET
             for el in sysel.findall("ssd:Elements/ssd:Component", NS):
                 name, source = el.get("name"), el.get("source")
+                for conn in el.findall("ssd:Connectors/ssd:Connector", NS):
+                    real = conn.find("ssc:Real", NS)
+                    if real is not None and real.get("unit"):
+                        units[(name, conn.get("name"))] = real.get("unit")
                 if not _inside(source):
                     raise SystemFileError(f"{path}: component {name} refers to {source!r}, which is not a path "
                                           f"inside the package; an FMU must lie in the package itself")
@@ -527,12 +532,22 @@ def read_ssp(path):
                     step = _seconds(path, "osp:FixedStepAlgorithm baseStepSize", m.get("baseStepSize"), positive=True)
             start = _seconds(path, "DefaultExperiment startTime", de.get("startTime", "0")) if de is not None else 0.0
             stop = _seconds(path, "DefaultExperiment stopTime", de.get("stopTime", "10")) if de is not None else 10.0
+            fed = {}
             for a, ac, b, bc in conns:
                 for element, connector in ((a, ac), (b, bc)):
                     if element not in components:
                         raise SystemFileError(f"{path}: a connection {a}.{ac} -> {b}.{bc} names the element "
                                               f"{element!r}, which is not a component of the system; "
                                               f"components: {', '.join(components)}")
+                if (b, bc) in fed:
+                    raise SystemFileError(f"{path}: the input {b}.{bc} is fed by two connections, from {fed[(b, bc)]} "
+                                          f"and from {a}.{ac}; allowed: one connection into an input")
+                fed[(b, bc)] = f"{a}.{ac}"
+                ua, ub = units.get((a, ac)), units.get((b, bc))
+                if ua and ub and ua != ub:
+                    raise SystemFileError(f"{path}: the connection {a}.{ac} ({ua}) -> {b}.{bc} ({ub}) joins "
+                                          f"connectors of different units, which this master does not convert; "
+                                          f"allowed: connectors of one unit (the FMUs' own: SI)")
     except (zipfile.BadZipFile, KeyError, ET.ParseError, AttributeError, TypeError) as err:
         raise SystemFileError(f"{path} is not a valid SSP package ({err}); rebuild it with 'testbed build'") from None
     return System(components, conns, params, step, start, stop, inputs, set_name, starts, guids,
