@@ -301,6 +301,9 @@ def check(component, name, value):
         elif isinstance(value, bool) or (isinstance(value, (int, float)) and value in (0, 1)):
             return bool(value)
         raise ParameterError(f"{component}.{name} = {value!r} is not a Boolean; allowed: true, false (or 1, 0)")
+    if isinstance(value, bool):          # float(True) is 1.0: a Boolean where a number belongs is a mistake
+        raise ParameterError(f"{component}.{name} = {value!r} is a Boolean, not a number; allowed: a number "
+                             f"({p.kind})")
     try:
         x = number(value)
     except (TypeError, ValueError):

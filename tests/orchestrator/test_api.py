@@ -79,6 +79,8 @@ def test_a_command_profile_is_a_scenario(ssp):
     (lambda ssp: api.run("small-step", master="newton", system=ssp), UsageError, "master 'newton' is not allowed"),
     (lambda ssp: api.run("small-step", stop_time=-1, system=ssp), UsageError, "must be a positive number"),
     (lambda ssp: api.run("small-step", stop_time=True, system=ssp), UsageError, "stop time True must be"),
+    (lambda ssp: api.run("small-step", {"RateLoop.k_rate": True}, system=ssp), ParameterError,
+     "RateLoop.k_rate = True is a Boolean, not a number"),
     (lambda ssp: api.run("small-step", step_size="0.005", system=ssp), UsageError,
      "communication step '0.005' is not allowed; allowed: a number of seconds"),
     (lambda ssp: api.run("small-step", step_size=math.nan, system=ssp), errors.TestbedError, "communication step nan"),
