@@ -212,8 +212,14 @@ class ResultWriter:
         self.closed = False
 
     # ---------------------------------------------------------------- sink
+    def _refuse_if_closed(self):
+        if self.closed:
+            raise ExportError(f"{self.data_path}: this result was abandoned after an earlier failure; nothing of it "
+                              f"was kept, and existing results are unchanged")
+
     def write(self, time, data, driven):
         """Append a chunk: times (s), outputs (SI, master's column order), {input: SI values}."""
+        self._refuse_if_closed()
         try:
             values = [np.asarray(time, dtype=float)]
             for key, (_, _, _, factor, _) in self.inputs.items():
@@ -269,6 +275,7 @@ class ResultWriter:
 
     def commit(self, settings):
         """Close the data file and put it and its sidecar in place, together; return the data path."""
+        self._refuse_if_closed()
         try:
             if self.fmt == "csv":
                 if self._file is None:

@@ -288,6 +288,8 @@ class Master:
                 err.result = record.close(self.settings(stop_time, stopped=err))
                 raise
             except Exception as err:               # a fault of the master itself: keep what was made
+                if record.sink_failed:             # ... unless it is the sink's: it says what it kept
+                    raise
                 stopped = RunStopped(f"the run failed at t = {max(0, record.count - 1) * h:g} s: "
                                      f"{type(err).__name__}: {err}", reason=f"{type(err).__name__}: {err}")
                 stopped.time = (record.count - 1) * h if record.count else math.nan

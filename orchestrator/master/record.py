@@ -62,15 +62,25 @@ class _Record:
         data = self.block[:m]
         driven = {key: v[:m] for key, v in self.inputs.items()}
         if self.sink is not None:
-            self.sink.write(time, data, driven)
+            try:
+                self.sink.write(time, data, driven)
+            except BaseException:
+                # the sink could not take this block (a full disk): it is not given again, and the
+                # run does not claim to have kept what the sink dropped
+                self.sink_failed = True
+                self.filled = 0
+                raise
         else:
             self.kept.append((time, data.copy(), {k: v.copy() for k, v in driven.items()}))
         self.start += m
         self.filled = 0
 
+    sink_failed = False
+
     def close(self, settings):
         """Flush what is left; the Result (with the samples, unless they went to the sink)."""
-        self.flush()
+        if not self.sink_failed:
+            self.flush()
         cols = len(self.master.columns)
         if self.kept:
             time = np.concatenate([t for t, _, _ in self.kept])

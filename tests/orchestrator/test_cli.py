@@ -370,3 +370,38 @@ def test_a_full_temporary_folder_is_named_with_the_fix(ssp, tmp_path, room, said
     assert proc.returncode == 2, proc.stderr
     assert said in proc.stderr and "No space left on device; free space there, or set TMPDIR" in proc.stderr
     assert "rebuild" not in proc.stderr
+
+
+FULL_DISK = """
+mount -t tmpfs -o size=2m tmpfs '{out}'
+{run} --out '{out}' > /dev/null || exit 10
+echo "before $(cat '{out}/small-step.csv' '{out}/small-step.json' | md5sum)"
+{run} --stop-time 200 --force --out '{out}' > /dev/null
+echo "rc $?"
+echo "after $(cat '{out}/small-step.csv' '{out}/small-step.json' | md5sum)"
+rm '{out}/small-step.csv' '{out}/small-step.json'
+{run} --stop-time 200 --out '{out}' > /dev/null
+echo "rc $?"
+echo "left $(ls -A '{out}' | tr '\\n' ' ')"
+"""
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("unshare") is None,
+                    reason="a full disk is a 2 MB tmpfs mounted in a mount namespace (root, unshare)")
+def test_a_full_disk_keeps_the_earlier_result_whole_and_leaves_no_partial(ssp, tmp_path):
+    """A 200 s run (some 20 MB of CSV) into a 2 MB folder that holds a complete earlier result: with
+    --force the earlier CSV and sidecar stay byte for byte, without it nothing is left behind; the
+    one line says so and claims no samples kept."""
+    out = tmp_path / "small"
+    out.mkdir()
+    run = f"'{sys.executable}' -m antenna_testbed.orchestrator run small-step --system '{ssp}' --quiet"
+    proc = subprocess.run(["unshare", "-m", "bash", "-c", FULL_DISK.format(out=out, run=run)], capture_output=True,
+                          text=True, timeout=600)
+    said = dict(line.split(" ", 1) for line in proc.stdout.splitlines() if " " in line)
+    assert proc.returncode == 0 and set(said) == {"before", "rc", "after", "left"}, proc.stdout + proc.stderr
+    assert said["before"] == said["after"], "the earlier result changed"
+    assert proc.stdout.count("rc 2") == 2
+    assert said["left"].split() == [".testbed.lock"]           # no partial, no temporary file
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("testbed: error:")]
+    assert len(errors) == 2 and all("no space left on device" in e for e in errors), proc.stderr
+    assert "kept" not in proc.stderr
