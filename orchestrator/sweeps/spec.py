@@ -327,6 +327,11 @@ def build(spec, where="sweep spec"):
         runs = _random_runs(rnd, src)
     else:
         raise src.error("nothing to sweep; allowed: a [grid] or [random] table, or --grid / --random")
+    swept = {k.strip() for k in runs[0]} if runs else set()
+    both = sorted(k.strip() for k in fixed_values if k.strip() in swept)
+    if both:
+        raise src.error(f"{', '.join(both)}: both a fixed value (set, --set) and swept ({'grid' if grid else 'random'}); "
+                        f"allowed: one of them, since the runs would run the swept values and record the fixed one")
     return plan, runs, fixed
 
 

@@ -47,6 +47,8 @@ COMMAND_LINE = [
      "--seed -1 is not allowed; allowed: a whole number, 0 or more"),
     (["--scenario", "small-step", "--grid", "RateLoop.k_rate=1", "--random", "RateLoop.k_rp=1:2",
       "--samples", "2"], 2, "--random: the sweep has a grid (--grid); allowed: a grid or a random sample, not both"),
+    (["--scenario", "small-step", "--grid", "RateLoop.k_rate=1,1.1", "--set", "RateLoop.k_rate=0.9"], 2,
+     "RateLoop.k_rate: both a fixed value (set, --set) and swept (grid); allowed: one of them"),
     (["--scenario", "medium-step", "--grid", "RateLoop.k_rate=1"], 2,
      "--scenario 'medium-step' is not allowed; allowed: small-step, large-step"),
     (["--grid", "RateLoop.k_rate=1"], 2, "the command line: no scenario; allowed: --scenario"),
