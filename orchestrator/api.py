@@ -105,7 +105,8 @@ def command(times, values_deg, name="command"):
     times, values = command_file.checked(times, values, where=f"command {name!r}")
     stop = max(SAMPLE_TIME, round(times[-1] / SAMPLE_TIME) * SAMPLE_TIME)
     return scenarios.Scenario(name, f"position command {name}", stop, scenarios.POSITION_INPUT,
-                              command_file.signal(times, values))
+                              command_file.signal(times, values),
+                              too_short=command_file.too_short(times, f"command {name!r}"))
 
 
 def scenario_of(scenario):
@@ -270,6 +271,8 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
     if step_size is not None and not _number(step_size):       # its range: the master's (MasterError)
         raise UsageError(f"communication step {step_size!r} is not allowed; allowed: a number of seconds, 1e-6 to 1 "
                          f"(None: the package's)")
+    if stop_time is None and s.too_short:
+        raise UsageError(s.too_short)
     overrides = nested(params)
     values = merged(s.params, overrides)
     stop = s.stop_time if stop_time is None else float(stop_time)

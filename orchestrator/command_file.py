@@ -136,6 +136,10 @@ def read(path):
         t, v = numbers[0] * t_factor, numbers[1] * v_factor
         if not (math.isfinite(t) and math.isfinite(v)):
             raise CommandFileError(f"{path}, line {lineno}: {cells[0]}, {cells[1]} is not finite")
+        if abs(v) > MAX_VALUE:
+            raise CommandFileError(f"{path}, line {lineno}: the value {cells[1]} deg is past the {MAX_VALUE / DEG:g} "
+                                   f"deg a command may reach (ten turns); allowed: -{MAX_VALUE / DEG:g} to "
+                                   f"{MAX_VALUE / DEG:g} deg")
         if times and t < times[-1]:
             raise CommandFileError(f"{path}, line {lineno}: time {numbers[0]:g} comes before the previous row's "
                                    f"{times[-1] / t_factor:g}; rows must be in time order (a time given twice is a step)")
@@ -150,6 +154,34 @@ def read(path):
             raise CommandFileError(f"{path}: time {a:g} s is given three times; a step takes two rows "
                                    f"(the value before and the value after)")
     return np.array(times), np.array(values)
+
+
+MAX_VALUE = 3600.0 * DEG
+"""The largest command, in rad: ten turns. The paper gives no travel of the azimuth axis; ten turns
+lie beyond any command of a turntable, and keep the antenna position's resolution in double
+precision below 1e-12 deg. A value past it (1e308 deg) is a mistake in the file, not a command."""
+
+
+def too_short(times, where):
+    """Why a command of ``times`` (s) gives no run on its own (it spans less than one 5 ms sample
+    period: a single row, or rows 1e-9 s apart), or None."""
+    from antenna_testbed.components.parameters import SAMPLE_TIME
+
+    span = float(times[-1]) if len(times) else 0.0
+    if span >= SAMPLE_TIME:
+        return None
+    return (f"{where} spans {span:g} s ({len(times)} row{'s' if len(times) != 1 else ''}), less than one "
+            f"{SAMPLE_TIME * 1e3:g} ms sample period; give a stop time (--stop-time) to run it, held after "
+            f"its last row")
+
+
+def _too_large(values, where):
+    big = np.abs(values) > MAX_VALUE
+    if big.any():
+        i = int(np.argmax(big))
+        raise CommandFileError(f"{where}: the value {values[i] / DEG:g} deg (point {i}) is past the "
+                               f"{MAX_VALUE / DEG:g} deg a command may reach (ten turns); allowed: -{MAX_VALUE / DEG:g} "
+                               f"to {MAX_VALUE / DEG:g} deg")
 
 
 def checked(times, values, where="command"):
@@ -174,6 +206,7 @@ def checked(times, values, where="command"):
     if thrice.any():
         raise CommandFileError(f"{where}: time {times[int(np.argmax(thrice))]:g} s is given three times; a step "
                                "takes two points (the value before and the value after)")
+    _too_large(values, where)
     return times, values
 
 

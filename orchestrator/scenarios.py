@@ -63,6 +63,7 @@ class Scenario:
     extra: dict = field(default_factory=dict)    # more driven inputs: {"Component.input": (signal, column)}
     wind: bool = False              # runs in the Wind's gusts: the package's Wind FMU, or the Wind core (bind)
     error_window: float = None      # s: the RMS and peak servo error are taken from this time on (figures)
+    too_short: str = None           # why the scenario's own stop time makes no run (a stop time must be given)
 
     def inputs(self):
         """{input: signal} of every input the scenario drives."""
@@ -266,4 +267,4 @@ def from_csv(path):
     times, values = command_file.read(path)
     stop = max(SAMPLE_TIME, round(times[-1] / SAMPLE_TIME) * SAMPLE_TIME)
     return Scenario(f"command-{path.stem}", f"position command from {path.name}", stop, POSITION_INPUT,
-                    command_file.signal(times, values))
+                    command_file.signal(times, values), too_short=command_file.too_short(times, path))

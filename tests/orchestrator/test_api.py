@@ -131,3 +131,11 @@ def test_after_a_binary_that_cannot_load_the_next_run_works(ssp, tmp_path, monke
         api.run("small-step", system=broken)
     assert os.getcwd() == str(tmp_path)
     assert api.run("small-step", system=ssp).figures()
+
+
+def test_a_command_of_one_point_runs_with_a_stop_time_and_only_so(ssp):
+    hold = api.command([0.0], [0.02], name="hold")
+    with pytest.raises(UsageError, match="spans 0 s .*give a stop time"):
+        api.run(hold, system=ssp)
+    run = api.run(hold, stop_time=0.5, system=ssp)
+    assert run.to_dataframe().index[-1] == pytest.approx(0.5)
