@@ -1,11 +1,16 @@
 """Progress of a long job on stderr, with an estimate of the time left.
 
 On a terminal one line is rewritten in place; otherwise (a log, a pipe) a line is
-written per tenth of the job, so that a log shows the job moving without filling up.
+written per tenth of the job, and at least every ``LOG_INTERVAL`` seconds while the job
+moves, so that a log shows what is finished without filling up.
 """
 
 import sys
 import time
+
+LOG_INTERVAL = 30.0
+"""Seconds: on a log, a line at least this often while the count moves (a tenth of a long sweep
+can take hours)."""
 
 
 def _duration(seconds):
@@ -31,14 +36,18 @@ class Progress:
         self.clock = clock
         self.start = clock()
         self.shown = -1          # the last tenth written (not on a terminal)
+        self.written = (None, None)   # (count, time) of the last line written (not on a terminal)
         self.live = False
 
     def __call__(self, done, total):
         fraction = done / total if total else 1.0
         tenth = int(fraction * 10)
+        now = self.clock()
         if not self.tty and tenth == self.shown:
-            return
-        elapsed = self.clock() - self.start
+            count, at = self.written
+            if done == count or now - at < LOG_INTERVAL:
+                return
+        elapsed = now - self.start
         left = elapsed * (1 - fraction) / fraction if fraction > 0 else float("nan")
         of = f"{done * self.scale:g} of {total * self.scale:g}{(' ' + self.unit) if self.unit else ''}"
         eta = f", {_duration(left)} left" if 0 < fraction < 1 else (f", took {_duration(elapsed)}" if fraction >= 1 else "")
@@ -51,6 +60,7 @@ class Progress:
         else:
             self.stream.write(text + "\n")
             self.shown = tenth
+            self.written = (done, now)
         self.stream.flush()
 
     def close(self):
