@@ -95,8 +95,11 @@ CASES = [
     ("cli-stop-huge", lambda c: c.run("small-step", "--stop-time", "1e300"), "allowed: at most 1e12 steps"),
     ("cli-step-size-zero", lambda c: c.run("small-step", "--step-size", "0"),
      "communication step 0.0 s is not allowed; allowed: 1e-6 to 1 s"),
-    ("cli-step-size-off-grid-stop", lambda c: c.run("small-step", "--step-size", "0.0013"),
-     "whole multiple of the 0.0013 s step"),
+    ("cli-step-size-not-a-divisor", lambda c: c.run("small-step", "--step-size", "0.003"),
+     "communication step 0.003 s does not divide the controllers' 5 ms sample period; allowed: 5 ms divided by a "
+     "whole number"),
+    ("cli-step-size-longer-than-a-sample", lambda c: c.run("small-step", "--step-size", "0.01"),
+     "communication step 0.01 s does not divide the controllers' 5 ms sample period"),
     ("cli-command-without-file", lambda c: c.run("command"), "run command needs a FILE.csv"),
     ("cli-file-without-command", lambda c: c.run("small-step", c.file("x.csv", "0,0\n")), "takes no file"),
     ("cli-out-is-a-file", lambda c: ["--fmus", str(c.fmus_dir), "run", "small-step", "--out",

@@ -47,6 +47,8 @@ from fmpy.fmi1 import calloc, free
 from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                        fmi2CallbackLoggerTYPE)
 
+from antenna_testbed.components.parameters import SAMPLE_TIME
+
 from ..errors import DivergenceError, FmuRefused, Interrupted, MasterError, RunStopped, SystemFileError
 from ..system import read_ssp
 from . import calls, plan
@@ -111,6 +113,15 @@ class Master:
             if not (math.isfinite(h) and 1e-6 <= h <= 1.0):
                 raise MasterError(f"communication step {step_size!r} s is not allowed; allowed: 1e-6 to 1 s "
                                   f"(the controllers sample at {self.system.step_size:g} s whatever the step)")
+            per_sample = SAMPLE_TIME / h
+            if abs(per_sample - round(per_sample)) > 1e-9 * per_sample or round(per_sample) < 1:
+                raise MasterError(
+                    f"communication step {step_size!r} s does not divide the controllers' {SAMPLE_TIME * 1e3:g} ms "
+                    f"sample period; allowed: {SAMPLE_TIME * 1e3:g} ms divided by a whole number ({SAMPLE_TIME * 1e3:g}, "
+                    f"{SAMPLE_TIME * 5e2:g}, {SAMPLE_TIME * 1e3 / 4:g}, 1, 0.5 ms, ...). A step that ends between "
+                    f"samples hands the controllers inputs up to a step old, and one longer than a sample holds "
+                    f"them for several: with the paper's gains a 3 ms step diverges. The FMUs take any step; the "
+                    f"paper's loop needs one of these")
             self.system = replace(self.system, step_size=h)
         self.guards = dict(guards or {})
         self.messages = []

@@ -154,6 +154,21 @@ def test_a_step_size_out_of_range_is_refused(ssp):
             Master(ssp, step_size=bad)
 
 
+@pytest.mark.parametrize("h", [0.003, 0.0013, 0.01, 0.0075])
+def test_a_step_that_does_not_divide_the_sample_period_is_refused_saying_why(ssp, h):
+    """A 3 ms step diverges with the paper's gains (the controllers see inputs up to a step old);
+    10 ms holds them for two samples. The master takes 5 ms divided by a whole number only."""
+    with pytest.raises(MasterError, match=f"communication step {h!r} s does not divide the controllers' 5 ms "
+                                          "sample period.* a 3 ms step diverges"):
+        Master(ssp, step_size=h)
+
+
+@pytest.mark.parametrize("h", [0.005, 0.0025, 0.00125, 0.001, 0.0005, 1e-5])
+def test_every_divisor_of_the_sample_period_is_taken(ssp, h):
+    with Master(ssp, step_size=h) as m:
+        assert m.system.step_size == h
+
+
 def run_scenario(ssp, name, params=None):
     s = scenarios.get(name)
     merged = {c: dict(v) for c, v in s.params.items()}
