@@ -349,7 +349,7 @@ def build_fmu(model, dest, start_values=None, binaries=None, design=None):
         (resources / "slavemodule.txt").write_text(entry)
         (resources / "python.txt").write_text(_python_record())
         description = _model_description(model, resources, package, guid)
-        part = _part(dest / f"{model}.fmu")
+        part = temporary_beside(dest / f"{model}.fmu")
         try:
             with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
                 z.writestr("modelDescription.xml", description)
@@ -366,9 +366,10 @@ def build_fmu(model, dest, start_values=None, binaries=None, design=None):
     return final
 
 
-def _part(path):
-    """A new file beside ``path`` under a name of its own (two builds into one folder at once never
-    share it), with the permissions a new file gets (mkstemp's are private)."""
+def temporary_beside(path):
+    """A new file beside ``path`` under a name of its own (two writers into one folder at once never
+    share it), with the permissions a new file gets (mkstemp's are private): what the builds and the
+    result files are written into before they are renamed into place."""
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
     umask = os.umask(0)
     os.umask(umask)

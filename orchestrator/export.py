@@ -22,12 +22,12 @@ import json
 import math
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from antenna_testbed.components import __version__ as VERSION
+from antenna_testbed.components.build import temporary_beside
 from antenna_testbed.components.parameters import PARAMETERS, to_display
 from antenna_testbed.orchestrator.errors import ExportError
 
@@ -112,14 +112,8 @@ def open_no_follow(path, flags, mode=0o644):
 
 
 def _temporary(path):
-    """A new, uniquely named file beside ``path`` (the run's own temporary name), with the
-    permissions a new file gets (mkstemp's are private)."""
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.fchmod(fd, 0o666 & ~umask)
-    os.close(fd)
-    return Path(name)
+    """A new, uniquely named file beside ``path`` (the run's own temporary name)."""
+    return temporary_beside(Path(path))
 
 
 def _os_error(path, err):

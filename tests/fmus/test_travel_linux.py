@@ -18,8 +18,6 @@ tests check both promises from outside, with a native host of their own
   says so.
 """
 
-import contextlib
-import fcntl
 import glob
 import os
 import re
@@ -39,6 +37,7 @@ from pathlib import Path
 import pytest
 
 from antenna_testbed.components.build import DEFAULT_MODELS, zig
+from tests.fmus.machines import CACHE, locked
 
 HERE = Path(__file__).parent
 HOST_SOURCE = HERE / "fmi_host.c"
@@ -75,7 +74,7 @@ debootstrap installs what --include names with its dependencies. No python3 exec
 installed: the binary must find the library on the loader's search path."""
 DEBIAN_LIBPYTHON = "/usr/lib/x86_64-linux-gnu/libpython3.9.so.1.0"
 DEBIAN_STDLIB = "/usr/lib/python3.9/os.py"
-ROOT_CACHE = Path("/var/tmp/antenna-testbed-fmi")
+ROOT_CACHE = CACHE
 DEBIAN_ROOT = ROOT_CACHE / DEBIAN_SUITE
 """The Debian 11 root, built once and kept across test runs (a few minutes to build, about
 250 MB); delete the folder to have it built again."""
@@ -349,19 +348,6 @@ def _root_complete(root):
     return (root / DEBIAN_LIBPYTHON.lstrip("/")).is_file() and (root / DEBIAN_STDLIB.lstrip("/")).is_file()
 
 
-@contextlib.contextmanager
-def _locked(path):
-    """An exclusive fcntl.flock on ``path`` while the block runs: one builder of the root at a time,
-    among pytest-xdist workers and among test runs."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
-
-
 def debian_root():
     """The Debian 11 root at ``DEBIAN_ROOT``, built by debootstrap the first time.
 
@@ -373,7 +359,7 @@ def debian_root():
         pytest.skip("building a Debian 11 root (debootstrap) and running in it (chroot) needs root")
     if _root_complete(DEBIAN_ROOT):
         return DEBIAN_ROOT
-    with _locked(ROOT_CACHE / f"{DEBIAN_SUITE}.lock"):
+    with locked(ROOT_CACHE / f"{DEBIAN_SUITE}.lock"):
         if _root_complete(DEBIAN_ROOT):                   # another worker or run built it meanwhile
             return DEBIAN_ROOT
         debootstrap = shutil.which("debootstrap") or next(

@@ -30,7 +30,6 @@ The Wine prefix is made once (wineboot, a few seconds to minutes) and kept in
 so that one of them makes it while the others wait.
 """
 
-import fcntl
 import os
 import re
 import shutil
@@ -40,13 +39,13 @@ import time
 import urllib.parse
 import xml.etree.ElementTree as ET
 import zipfile
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
 from antenna_testbed.components.build import DEFAULT_MODELS, MODELS, TARGETS, zig
+from tests.fmus.machines import CACHE, locked
 
 HERE = Path(__file__).parent
 
@@ -197,8 +196,6 @@ needs_wine = pytest.mark.skipif(
     reason="wine64 is not installed, so the win64 binary is checked by its export table only; "
            "to run it too: apt-get install wine64 (Debian, Ubuntu)")
 
-CACHE = Path("/var/tmp/antenna-testbed-fmi")
-"""Where the Wine prefix is kept between sessions (one per user: Wine refuses a prefix it does not own)."""
 ODD_FOLDER = "a é %#"
 """A folder name that a resource URI must encode: a space, a non-ASCII letter, '%' and '#'."""
 
@@ -232,17 +229,6 @@ def run_wine(command, prefix, timeout, cwd=None, extra_env=None):
     the CompletedProcess, its output as bytes."""
     env = {**wine_environment(prefix), **(extra_env or {})}
     return subprocess.run(command, env=env, capture_output=True, timeout=timeout, cwd=cwd)
-
-
-@contextmanager
-def locked(path):
-    """Hold an exclusive lock on the file ``path`` (made if needed), across processes."""
-    with open(path, "a") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def shared_wine_prefix():
