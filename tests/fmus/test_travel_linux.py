@@ -13,7 +13,7 @@ tests check both promises from outside, with a native host of their own
 - a Debian 11 root (glibc 2.31, Python 3.9 only, not the build's Python): the four FMUs of
   the default system give the same outputs, bit for bit, as on the build machine;
 - a mount namespace that hides the build's Python and the distribution's libpython: each
-  of pyenv's Pythons 3.10, 3.12 and 3.13, offered on the PATH alone, gives the same bits,
+  of pyenv's Pythons 3.9 to 3.13 but the build's, offered on the PATH alone, gives the same bits,
   and a TESTBED_PYTHON that names nothing makes fmi2Instantiate fail with a message that
   says so.
 """
@@ -80,7 +80,9 @@ DEBIAN_ROOT = ROOT_CACHE / DEBIAN_SUITE
 250 MB); delete the folder to have it built again."""
 
 PYENV_VERSIONS = Path(os.environ.get("PYENV_ROOT") or Path.home() / ".pyenv") / "versions"
-OFFERED_MINORS = (10, 12, 13)
+OFFERED_MINORS = tuple(m for m in (9, 10, 11, 12, 13) if m != sys.version_info.minor)
+"""The Pythons offered one at a time in the mount namespace: pyenv's 3.9 to 3.13 but the build's
+(the Python running the tests, which the namespace hides)."""
 UNSHARE = shutil.which("unshare") or next((p for p in ("/usr/bin/unshare", "/bin/unshare") if os.access(p, os.X_OK)),
                                           None)
 RUN_TIMEOUT = 600
@@ -451,7 +453,7 @@ def test_fmus_give_the_same_bits_in_a_debian_11_root_with_its_python_3_9(fmus_di
 # ---------------------------------------------------------------------------- other Pythons
 
 def offered_pythons():
-    """{minor: installation folder} of pyenv's 3.10, 3.12 and 3.13 that have a shared libpython
+    """{minor: installation folder} of pyenv's Pythons of OFFERED_MINORS that have a shared libpython
     (the newest patch release of each); the binary can only use a Python that has one."""
     found = {}
     for minor in OFFERED_MINORS:
@@ -497,7 +499,7 @@ def in_namespace(command, folders, files, empty):
 def test_fmus_give_the_same_bits_on_each_python_found_on_the_path(fmus_dir, host, tmp_path):
     """With the build's Python and the distribution's libpython3.11 hidden (a mount namespace:
     an empty tmpfs over the build's installation, an empty file over each library), each of
-    pyenv's Pythons 3.10, 3.12 and 3.13 (at least two of them must be installed) put first on
+    pyenv's Pythons 3.9 to 3.13 but the build's (at least two of them must be installed) put first on
     the PATH is what the binary finds (the libpython beside that python3), and the four FMUs give
     the same outputs, bit for bit, over 400 steps, on each as on the build's Python unhidden.
 
