@@ -21,6 +21,7 @@ import os
 import socket
 import sys
 import tempfile
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -134,11 +135,29 @@ def connect(address, timeout):
     from distributed import Client
 
     url = check_reachable(address, timeout)
-    try:
-        client = Client(url, timeout=timeout)
-    except (OSError, TimeoutError) as err:
-        raise UsageError(f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s "
-                         f"({type(err).__name__}); allowed: the address of a running Dask scheduler") from None
+    # Dask's own timeout does not hold against a server that answers something else (an HTTP
+    # server's reply read as frame lengths: "MemoryError: Unable to allocate 3.07 EiB") or one that
+    # accepts and never answers: the client is made in a thread of its own, waited for within the
+    # timeout, and any failure of it is one line
+    made = {}
+
+    def make():
+        try:
+            made["client"] = Client(url, timeout=timeout)
+        except BaseException as err:      # MemoryError included: what a stranger's reply gave
+            made["error"] = err
+
+    thread = threading.Thread(target=make, name="testbed-dask-connect", daemon=True)
+    thread.start()
+    thread.join(timeout + 2.0)
+    if thread.is_alive() or "error" in made and isinstance(made["error"], (OSError, TimeoutError)):
+        raise UsageError(f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s; allowed: the "
+                         f"address of a running Dask scheduler") from None
+    if "error" in made:
+        err = made["error"]
+        raise UsageError(f"--scheduler {address}: what answered there is not a Dask scheduler ({type(err).__name__}: "
+                         f"{str(err)[:120]}); allowed: the address of a running Dask scheduler") from None
+    client = made["client"]
     try:
         client.wait_for_workers(1, timeout=timeout)
     except (OSError, TimeoutError):

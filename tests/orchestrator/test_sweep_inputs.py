@@ -215,3 +215,60 @@ def test_a_journal_that_is_a_symbolic_link_is_refused_and_its_target_kept(fmus_d
     err = capsys.readouterr().err
     assert got != 0 and f"{journal} is a symbolic link" in err, err
     assert other.read_text() == "keep me\n"
+
+
+def _server(answer):
+    """A TCP server on 127.0.0.1 that answers each connection with ``answer`` (None: never answers);
+    (its address, a function that stops it)."""
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+    server.settimeout(0.2)
+    stop = threading.Event()
+    held = []
+
+    def serve():
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                continue
+            held.append(conn)
+            if answer is not None:
+                try:
+                    conn.recv(65536)
+                    conn.sendall(answer)
+                except OSError:
+                    pass
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+
+    def close():
+        stop.set()
+        thread.join(5)
+        for conn in held:
+            conn.close()
+        server.close()
+    return f"tcp://127.0.0.1:{server.getsockname()[1]}", close
+
+
+@pytest.mark.parametrize("answer, said", [
+    (b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n" * 4, "is not a Dask scheduler"),
+    (None, "no Dask scheduler answered within 3 s"),
+])
+def test_a_scheduler_address_where_something_else_answers_fails_within_the_timeout(fmus_dir, results, capsys,
+                                                                                  answer, said):
+    """An HTTP server, or a socket that accepts and never answers, where a Dask scheduler should be:
+    one line within --connect-timeout (and a little), never a hang or a MemoryError."""
+    import time
+
+    address, close = _server(answer)
+    try:
+        t0 = time.monotonic()
+        refused([*GOOD, "--scheduler", address, "--connect-timeout", "3", "--force"], fmus_dir, results, capsys, 2,
+                said)
+        assert time.monotonic() - t0 < 30
+    finally:
+        close()
