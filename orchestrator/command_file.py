@@ -37,7 +37,13 @@ from antenna_testbed.orchestrator.errors import InputFileError
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3}
 VALUE_UNITS = {"deg": DEG, "mdeg": DEG / 1000.0, "rad": 1.0}
-MAX_BYTES = 200 * 2**20
+MAX_BYTES = 32 * 2**20
+"""The largest command file read: 32 MiB, some 1.8 million rows (a row every 5 ms for 2.5 hours),
+which took 16 s and 400 MB to read here (on a busy machine). A larger one is refused before it
+is read."""
+MAX_LINE = 1000
+"""The longest line: a row of a time and a value needs some tens of characters; a longer line is
+refused before it is split (a 200 MB line had taken 94 s and 5 GB to be refused)."""
 _UNIT = re.compile(r"[\(\[]\s*([^\)\]]+?)\s*[\)\]]")
 
 
@@ -114,6 +120,10 @@ def read(path):
                                f"{MAX_BYTES / 2**20:.0f} MB")
     text = _text(path, path.read_bytes())
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    longest = max(range(len(lines)), key=lambda i: len(lines[i]))
+    if len(lines[longest]) > MAX_LINE:
+        raise CommandFileError(f"{path}, line {longest + 1}: {len(lines[longest])} characters; allowed: up to "
+                               f"{MAX_LINE} (a row is a time and a value)")
     sep = _separator(lines)
     decimal_comma = sep in ("\t", ";", None)
     t_factor, v_factor = 1.0, DEG

@@ -131,6 +131,8 @@ CASES = [
     ("cmd-binary", lambda c: c.run("command", c.file("bin.csv", b"\x00\x01\x02PK\x03\x04" * 20)),
      "is not a text file (it holds NUL bytes)"),
     ("cmd-empty", lambda c: c.run("command", c.file("empty.csv", "")), "has no rows"),
+    ("cmd-long-line", lambda c: c.run("command", c.file("long.csv", "time,value\n0," + "1" * 5000 + "\n")),
+     "line 2: 5002 characters; allowed: up to 1000 (a row is a time and a value)"),
     ("cmd-value-past-any-travel", lambda c: c.run("command", c.file("far.csv", "time,value\n0,0\n1,1e308\n")),
      "line 3: the value 1e308 deg is past the 3600 deg a command may reach (ten turns)"),
     ("cmd-one-row", lambda c: c.run("command", c.file("one-row.csv", "time,value\n0,0.5\n")),
