@@ -1475,6 +1475,15 @@ EXPORT fmi2Status fmi2Reset(fmi2Component component)
     return ok ? fmi2OK : fmi2Error;
 }
 
+/* The arrays of a get or set: none to do for no value references, a refusal for a NULL array. */
+#define ARRAYS(call)                                                                               \
+    if (nvr == 0)                                                                                  \
+        return fmi2OK;                                                                             \
+    if (vr == NULL || value == NULL) {                                                             \
+        host_log(c, fmi2Error, "logStatusError", call " refused: a NULL array");                   \
+        return fmi2Error;                                                                          \
+    }
+
 /* fmi2Get<Type>: the bridge's tuple of converted values into ``value``. */
 #define GETTER(Name, Type, method, convert)                                                        \
     EXPORT fmi2Status fmi2##Name(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, \
@@ -1485,12 +1494,7 @@ EXPORT fmi2Status fmi2Reset(fmi2Component component)
         size_t i;                                                                                  \
         int gil;                                                                                   \
         BEGIN("fmi2" #Name)                                                                        \
-        if (nvr == 0)                                                                              \
-            return fmi2OK;                                                                         \
-        if (vr == NULL || value == NULL) {                                                         \
-            host_log(c, fmi2Error, "logStatusError", "fmi2" #Name " refused: a NULL array");       \
-            return fmi2Error;                                                                      \
-        }                                                                                          \
+        ARRAYS("fmi2" #Name)                                                                       \
         PRE_##Name                                                                                 \
         gil = py.GILState_Ensure();                                                                \
         status = invoke(c, "fmi2" #Name, method, args_of(1, vr_tuple(vr, nvr)), &res);             \
@@ -1536,12 +1540,7 @@ GETTER(GetString, fmi2String, "get_string", py.Unicode_AsUTF8(item))
         size_t i;                                                                                  \
         int gil;                                                                                   \
         BEGIN("fmi2" #Name)                                                                        \
-        if (nvr == 0)                                                                              \
-            return fmi2OK;                                                                         \
-        if (vr == NULL || value == NULL) {                                                         \
-            host_log(c, fmi2Error, "logStatusError", "fmi2" #Name " refused: a NULL array");       \
-            return fmi2Error;                                                                      \
-        }                                                                                          \
+        ARRAYS("fmi2" #Name)                                                                       \
         PRE_##Name                                                                                 \
         gil = py.GILState_Ensure();                                                                \
         vals = py.Tuple_New((Py_ssize)nvr);                                                        \
