@@ -14,6 +14,9 @@ import time as _time
 
 from ..errors import FmuRefused
 
+PLAN_FILE = "<master plan>"
+"""The file name of the compiled plan's code, as a frame shows it."""
+
 
 def _timed(call, profile, label):
     """``call`` wrapped to add its calls and seconds to ``profile[label]``."""
@@ -120,6 +123,7 @@ def compile_plan(plan, reasons):
         env[f"d{j}"], env[f"v{j}"] = buf, values
         lines.append(f"d{j}[{i}] = v{j}[k]")
     labels = []
+    where = {}                       # index in lines -> (FMU, call) made there
     for i, (call, args, copies, what) in enumerate(plan["ops"]):
         for buf, j, src in copies:
             env[f"b{i}"] = buf
@@ -127,6 +131,7 @@ def compile_plan(plan, reasons):
         env[f"f{i}"] = call
         for m, a in enumerate(args):
             env[f"a{i}_{m}"] = a
+        where[len(lines)] = what
         lines.append(f"s = f{i}({', '.join(f'a{i}_{m}' for m in range(len(args)))})")
         lines.append(f"if s > 1: failed({i}, s)")
         labels.append(what)
@@ -137,11 +142,13 @@ def compile_plan(plan, reasons):
         raise FmuRefused(f"{who}: {call} failed (status {status}): {why}", component=who, reason=why)
 
     step_lines = ["now.value = t"]
+    step_where = {}
     names = []
     for i, (call, args, name) in enumerate(plan["steppers"]):
         env[f"g{i}"] = call
         for m, a in enumerate(args):
             env[f"c{i}_{m}"] = a
+        step_where[len(step_lines)] = (name, "fmi2DoStep")
         step_lines.append(f"s = g{i}({', '.join(f'c{i}_{m}' for m in range(len(args)))})")
         step_lines.append(f"if s > 1: refused({i}, s, t)")
         names.append(name)
@@ -156,5 +163,11 @@ def compile_plan(plan, reasons):
     source = (f"def exchange(k, {bound}):\n    " + "\n    ".join(lines or ["pass"]) + "\n"
               f"def advance(t, {bound}):\n    " + "\n    ".join(step_lines) + "\n")
     namespace = dict(env)
-    exec(compile(source, "<master plan>", "exec"), namespace)
-    return namespace["exchange"], namespace["advance"]
+    exec(compile(source, PLAN_FILE, "exec"), namespace)
+    exchange, advance = namespace["exchange"], namespace["advance"]
+    # the FMI call made at each line of the source, for a watcher that asks which call is in progress
+    first = len(lines or ["pass"]) + 3           # the first line of advance's body
+    exchange.calls = {2 + i: what for i, what in where.items()}
+    advance.calls = {first + i: what for i, what in step_where.items()}
+    return exchange, advance
+
