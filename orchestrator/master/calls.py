@@ -59,7 +59,7 @@ def raw_functions(fmu, md):
     return {"release": release, "hold": functions(ctypes.PyDLL) if tool.startswith("pythonfmu") else release}
 
 
-def bind(schedule, units, row, drives, step_size, profile=None):
+def bind(schedule, units, row, drives, step_size, profile=None, threads=None):
     """The schedule (``plan.schedule``) as FMI calls with their buffers.
 
     Returns {"row", "ops": [(function, args, copies, label)], "steppers": [(fmi2DoStep, args,
@@ -72,7 +72,8 @@ def bind(schedule, units, row, drives, step_size, profile=None):
     vr_array = lambda vrs: (ctypes.c_uint * len(vrs))(*vrs)
     # every argument is a ctypes object of the C type the function takes (no argtypes)
     component = {name: ctypes.c_void_p(u.fmu.component) for name, u in units.items()}
-    mode = "hold" if threading.active_count() == 1 else "release"
+    # ``threads``: the threads that may wait for the GIL while the loop runs (default: all there are)
+    mode = "hold" if (threading.active_count() if threads is None else threads) == 1 else "release"
     ops, fill = [], []
     for entry in schedule:
         name = entry[1]
