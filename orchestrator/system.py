@@ -118,6 +118,45 @@ class System:
             self.description = describe(self.components)
 
 
+class ConvertedInput(str):
+    """The name of an input connector whose connection converts the value it carries (SSP 1.0:
+    connectors of different units, an ssc:LinearTransformation): ``conversion`` is the
+    ``Conversion`` from the output's value to the input's.
+
+    ``read_ssp`` puts it as the end connector of such a connection in ``System.connections``, so
+    that the conversion travels with the connection to the master's plan (``master.plan``), which
+    writes ``value * factor + offset`` into the input. It is the connector's name in every other
+    respect (equal to it, hashed as it); formatted (``f"{bc}"``) it also says the conversion, so
+    that a run's settings show it in their connections.
+    """
+
+    def __new__(cls, name, conversion):
+        self = super().__new__(cls, name)
+        self.conversion = conversion
+        return self
+
+    def __format__(self, spec):
+        return f"{str(self)} ({self.conversion.text})" if not spec else str.__format__(str(self), spec)
+
+    def __reduce__(self):
+        return (ConvertedInput, (str(self), self.conversion))
+
+
+@dataclass(frozen=True)
+class Conversion:
+    """input = output * factor + offset; ``text`` says where it comes from, e.g. "rad to deg: value *
+    57.29577951308232 + 0.0"."""
+
+    factor: float
+    offset: float
+    text: str
+
+
+def conversion(connector):
+    """The ``Conversion`` a connection makes into its end ``connector`` (``System.connections``), or None."""
+    return getattr(connector, "conversion", None)
+
+
 def wiring_system(wiring):
     """The System of a wiring of components.wiring: its components (in causal order), its links,
     the default parameter set of each component (components.parameters) and its command as the
@@ -247,8 +286,16 @@ def ssd_xml(system, model_descriptions):
                           {"type": "application/x-ssp-parameter-set", "source": f"resources/{comp}.ssv"})
     cel = ET.SubElement(sysel, _q("ssd", "Connections"))
     for a, ac, b, bc in system.connections:
-        ET.SubElement(cel, _q("ssd", "Connection"),
-                      {"startElement": a, "startConnector": ac, "endElement": b, "endConnector": bc})
+        attrib = {"startElement": a, "startConnector": str(ac), "endElement": b, "endConnector": str(bc)}
+        conv = conversion(bc)
+        if conv is not None:
+            # the connectors carry the FMUs' own units here: the connection's whole conversion,
+            # as a linear transformation instead of any unit conversion (a copy converts alike)
+            attrib["suppressUnitConversion"] = "true"
+        con = ET.SubElement(cel, _q("ssd", "Connection"), attrib)
+        if conv is not None:
+            ET.SubElement(con, _q("ssc", "LinearTransformation"),
+                          {"factor": repr(conv.factor), "offset": repr(conv.offset)})
     ann = ET.SubElement(sysel, _q("ssd", "Annotations"))
     # OMSimulator's importer takes the system's master from its own annotation, and looks
     # only at the first annotation of the system: a fixed-step master at the 5 ms step
@@ -455,7 +502,10 @@ def _as_parameter(el, value, p, where):
 
 
 def read_ssp(path):
-    """Read the system from an SSP package; returns a System (sources relative to the package)."""
+    """Read the system from an SSP package; returns a System (sources relative to the package).
+
+    A connection that converts its value (connectors of different units, an ssc:LinearTransformation:
+    ``_connection_conversion``) has a ``ConvertedInput`` as its end connector in ``System.connections``."""
     path = Path(path)
     if not path.is_file():
         raise SystemFileError(f"system file {path} not found; run 'testbed build' to create it")
@@ -465,6 +515,7 @@ def read_ssp(path):
             sysel = ssd.find("ssd:System", NS)
             components, params, starts = {}, {}, {}
             units = {}          # (component, connector) -> unit of its ssc:Real
+            types = {}          # (component, connector) -> its type (Real, Integer, ...)
             set_name = PARAMETER_SET
             for el in sysel.findall("ssd:Elements/ssd:Component", NS):
                 name, source = el.get("name"), el.get("source")
@@ -472,6 +523,10 @@ def read_ssp(path):
                     real = conn.find("ssc:Real", NS)
                     if real is not None and real.get("unit"):
                         units[(name, conn.get("name"))] = real.get("unit")
+                    kind = next((t.tag.rpartition("}")[2] for t in conn if t.tag.startswith(f"{{{NS['ssc']}}}")),
+                                None)
+                    if kind:
+                        types[(name, conn.get("name"))] = kind
                 if not _inside(source):
                     raise SystemFileError(f"{path}: component {name} refers to {source!r}, which is not a path "
                                           f"inside the package; an FMU must lie in the package itself")
@@ -506,6 +561,7 @@ def read_ssp(path):
                         else:
                             starts.setdefault(name, {})[pname] = value
             conns, inputs = [], []
+            elements = {}       # (a, ac, b, bc) -> its ssd:Connection
             sys_conn = {c.get("name"): c for c in sysel.findall("ssd:Connectors/ssd:Connector", NS)}
             for c in sysel.findall("ssd:Connections/ssd:Connection", NS):
                 a = c.get("startElement")
@@ -515,6 +571,7 @@ def read_ssp(path):
                                    c.get("endElement"), c.get("endConnector")))
                 else:
                     conns.append((a, c.get("startConnector"), c.get("endElement"), c.get("endConnector")))
+                    elements[conns[-1]] = c
             guids = {}
             for ann in sysel.findall("ssd:Annotations/ssc:Annotation", NS):
                 if ann.get("type") == SYSTEM_INPUTS_ANNOTATION:
@@ -533,7 +590,8 @@ def read_ssp(path):
             start = _seconds(path, "DefaultExperiment startTime", de.get("startTime", "0")) if de is not None else 0.0
             stop = _seconds(path, "DefaultExperiment stopTime", de.get("stopTime", "10")) if de is not None else 10.0
             fed = {}
-            for a, ac, b, bc in conns:
+            unit_defs = _unit_definitions(ssd)
+            for k, (a, ac, b, bc) in enumerate(conns):
                 for element, connector in ((a, ac), (b, bc)):
                     if element not in components:
                         raise SystemFileError(f"{path}: a connection {a}.{ac} -> {b}.{bc} names the element "
@@ -543,15 +601,132 @@ def read_ssp(path):
                     raise SystemFileError(f"{path}: the input {b}.{bc} is fed by two connections, from {fed[(b, bc)]} "
                                           f"and from {a}.{ac}; allowed: one connection into an input")
                 fed[(b, bc)] = f"{a}.{ac}"
-                ua, ub = units.get((a, ac)), units.get((b, bc))
-                if ua and ub and ua != ub:
-                    raise SystemFileError(f"{path}: the connection {a}.{ac} ({ua}) -> {b}.{bc} ({ub}) joins "
-                                          f"connectors of different units, which this master does not convert; "
-                                          f"allowed: connectors of one unit (the FMUs' own: SI)")
+                conv = _connection_conversion(path, elements[(a, ac, b, bc)], (a, ac, b, bc), units, types, unit_defs)
+                if conv is not None:
+                    conns[k] = (a, ac, b, ConvertedInput(bc, conv))
     except (zipfile.BadZipFile, KeyError, ET.ParseError, AttributeError, TypeError) as err:
         raise SystemFileError(f"{path} is not a valid SSP package ({err}); rebuild it with 'testbed build'") from None
     return System(components, conns, params, step, start, stop, inputs, set_name, starts, guids,
                   sysel.get("description") or "")
+
+
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+"""The SI base units of an ssc:BaseUnit, whose exponents give a unit's dimension."""
+
+MAPPINGS = {"BooleanMappingTransformation": "Boolean", "IntegerMappingTransformation": "Integer",
+            "EnumerationMappingTransformation": "Enumeration"}
+"""SSP 1.0's other transformations of a connection, and the values each maps."""
+
+
+def _unit_definitions(ssd):
+    """{unit name: [ssc:BaseUnit element, ...]} of the SSD's ssd:Units (a list: a name may be given twice)."""
+    out = {}
+    for u in ssd.findall("ssd:Units/ssc:Unit", NS):
+        out.setdefault(u.get("name"), []).append(u.find("ssc:BaseUnit", NS))
+    return out
+
+
+def _base_unit(path, name, definitions):
+    """(exponents, factor, offset) of the unit ``name`` from its ssc:BaseUnit, or None when the SSD does
+    not define it; SystemFileError when the definition is no number or given twice differently."""
+    found = []
+    for base in definitions.get(name, []):
+        attrib = {} if base is None else base.attrib
+        exps = []
+        for unit in BASE_UNITS:
+            raw = attrib.get(unit, "0")
+            try:
+                if "_" in raw:
+                    raise ValueError(raw)
+                exps.append(int(raw.strip()))
+            except ValueError:
+                raise SystemFileError(f"{path}: the unit {name!r} has the exponent {unit} = {raw!r}, which is not "
+                                      f"a whole number; allowed: ssc:BaseUnit exponents that are whole numbers") from None
+        values = []
+        for what, default in (("factor", "1"), ("offset", "0")):
+            raw = attrib.get(what, default)
+            try:
+                value = float(raw) if "_" not in raw else math.nan
+            except ValueError:
+                value = math.nan
+            if not math.isfinite(value) or what == "factor" and value == 0:
+                allowed = "a finite number other than 0" if what == "factor" else "a finite number"
+                raise SystemFileError(f"{path}: the unit {name!r} has the {what} {raw!r}; allowed: {allowed}")
+            values.append(value)
+        found.append((tuple(exps), *values))
+    if len(set(found)) > 1:
+        raise SystemFileError(f"{path}: the unit {name!r} is defined {len(found)} times, differently; allowed: one "
+                              f"definition of each unit in ssd:Units")
+    return found[0] if found else None
+
+
+def _dimension(exps):
+    """The SI base-unit exponents as a unit, e.g. "rad.s-1" (or "1")."""
+    return ".".join(f"{u}{e if e != 1 else ''}" for u, e in zip(BASE_UNITS, exps) if e) or "1"
+
+
+def _connection_conversion(path, element, link, units, types, definitions):
+    """The ``Conversion`` of one connection of the SSD (SSP 1.0, ssd:Connection), or None when it
+    carries the value unchanged.
+
+    Connectors of different units convert through their ssc:BaseUnit definitions (the SI value is
+    factor * value + offset, which must be of one dimension), unless the connection sets
+    suppressUnitConversion; an ssc:LinearTransformation (factor, offset) then applies to the value
+    in the input's unit (SSP 1.0: in addition to a unit conversion, or instead of it when that is
+    suppressed). SystemFileError, naming the connection, for anything else."""
+    a, ac, b, bc = link
+    ua, ub = units.get((a, ac)), units.get((b, bc))
+    where = f"{path}: the connection {a}.{ac}{f' ({ua})' if ua else ''} -> {b}.{bc}{f' ({ub})' if ub else ''}"
+    raw = element.get("suppressUnitConversion", "false")
+    if raw.strip() not in ("true", "false", "1", "0"):
+        raise SystemFileError(f"{where} has suppressUnitConversion = {raw!r}; allowed: true or false")
+    suppress = raw.strip() in ("true", "1")
+    transforms = [t for t in element if t.tag.startswith(f"{{{NS['ssc']}}}") and t.tag.endswith("Transformation")]
+    if len(transforms) > 1:
+        raise SystemFileError(f"{where} has {len(transforms)} transformations; allowed: at most one")
+    factor, offset, text = 1.0, 0.0, []
+    if ua and ub and ua != ub and not suppress:
+        fa, fb = _base_unit(path, ua, definitions), _base_unit(path, ub, definitions)
+        undefined = [u for u, d in ((ua, fa), (ub, fb)) if d is None]
+        if undefined:
+            raise SystemFileError(f"{where} joins connectors of different units, and the package defines no unit "
+                                  f"{' and no unit '.join(repr(u) for u in undefined)} to convert between them; "
+                                  f"allowed: units that the SSD's ssd:Units defines (ssc:Unit with its ssc:BaseUnit)")
+        if fa[0] != fb[0]:
+            raise SystemFileError(f"{where} joins connectors of different dimensions ({ua} is {_dimension(fa[0])}, "
+                                  f"{ub} is {_dimension(fb[0])}), which no unit conversion relates; allowed: "
+                                  f"connectors whose units have the same SI base units")
+        factor, offset = fa[1] / fb[1], (fa[2] - fb[2]) / fb[1]
+        text.append(f"{ua} to {ub}")
+    if transforms:
+        t = transforms[0]
+        kind = t.tag.rpartition("}")[2]
+        if kind in MAPPINGS:
+            raise SystemFileError(f"{where} has an ssc:{kind}, which maps {MAPPINGS[kind]} values; this master "
+                                  f"connects Real connectors only; allowed on a connection: ssc:LinearTransformation")
+        if kind != "LinearTransformation":
+            raise SystemFileError(f"{where} has an ssc:{kind}, which SSP 1.0 does not define; allowed: "
+                                  f"ssc:LinearTransformation")
+        wrong = sorted({types.get(e) for e in ((a, ac), (b, bc))} - {None, "Real"})
+        if wrong:
+            raise SystemFileError(f"{where} has an ssc:LinearTransformation between connectors of type "
+                                  f"{', '.join(wrong)}; allowed: a linear transformation between Real connectors")
+        values = []
+        for what, default in (("factor", "1"), ("offset", "0")):
+            raw = t.get(what, default)
+            try:
+                value = float(raw) if "_" not in raw else math.nan
+            except ValueError:
+                value = math.nan
+            if not math.isfinite(value):
+                raise SystemFileError(f"{where} has an ssc:LinearTransformation {what} = {raw!r}; allowed: a finite "
+                                      f"number")
+            values.append(value)
+        factor, offset = values[0] * factor, values[0] * offset + values[1]
+        text.append(f"ssc:LinearTransformation factor {values[0]!r} offset {values[1]!r}")
+    if (factor, offset) == (1.0, 0.0):
+        return None
+    return Conversion(factor, offset, f"{', then '.join(text)}: value * {factor!r} + {offset!r}")
 
 
 def _seconds(path, what, raw, positive=False):

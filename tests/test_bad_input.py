@@ -218,12 +218,12 @@ CASES = [
                                b'"antenna_rate" endElement="RateLoop" endConnector="rate_feedback" />')
         if n == "SystemStructure.ssd" else d)),
      "the input RateLoop.rate_feedback is fed by two connections, from Plant.motor_rate and from Plant.antenna_rate"),
-    ("ssp-connector-units-differ", lambda c: c.run("small-step", fmus=c.package(
+    ("ssp-connector-unit-undefined", lambda c: c.run("small-step", fmus=c.package(
         lambda n, d: d.replace(b'description="Encoder reading of the antenna position">\n            <ssc:Real unit="rad" />',
                                b'description="Encoder reading of the antenna position">\n            <ssc:Real unit="deg" />')
         if n == "SystemStructure.ssd" else d)),
      "the connection Plant.encoder_position (rad) -> PositionController.encoder_position (deg) joins connectors of "
-     "different units"),
+     "different units, and the package defines no unit 'deg' to convert between them"),
     ("ssp-step-zero", lambda c: c.run("small-step", fmus=c.package(
         lambda n, d: d.replace(b'baseStepSize="0.005"', b'baseStepSize="0"') if n == "SystemStructure.ssd" else d)),
      "osp:FixedStepAlgorithm baseStepSize = '0' is not allowed; allowed: a finite number of seconds, more than 0"),

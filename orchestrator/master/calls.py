@@ -65,8 +65,9 @@ def bind(schedule, units, row, drives, step_size, profile=None, threads=None):
     Returns {"row", "ops": [(function, args, copies, label)], "steppers": [(fmi2DoStep, args,
     name)], "drives": [(buffer, index, values)], "time", "schedule"}. A read writes an FMU's
     outputs into its slice of ``row``; before a write, ``copies`` (buffer, index, row index)
-    move the connected outputs into the FMU's input buffer; ``drives`` fill the inputs driven
-    from outside at each point.
+    move the connected outputs into the FMU's input buffer, and (buffer, index, row index,
+    factor, offset) the outputs of a connection that converts them (SSP units), as value *
+    factor + offset; ``drives`` fill the inputs driven from outside at each point.
     """
     c_double, size = ctypes.c_double, ctypes.c_size_t
     vr_array = lambda vrs: (ctypes.c_uint * len(vrs))(*vrs)
@@ -87,9 +88,9 @@ def bind(schedule, units, row, drives, step_size, profile=None, threads=None):
             items = entry[2]
             buf = (c_double * len(items))()
             copies = []
-            for j, (vr, (kind, src)) in enumerate(items):
+            for j, (vr, (kind, src, *convert)) in enumerate(items):
                 if kind == "row":
-                    copies.append((buf, j, src))
+                    copies.append((buf, j, src, *convert))
                 else:
                     fill.append((buf, j, drives[src][2]))
             call, label = set_, f"{name}.fmi2SetReal"
@@ -126,9 +127,13 @@ def compile_plan(plan, reasons):
     labels = []
     where = {}                       # index in lines -> (FMU, call) made there
     for i, (call, args, copies, what) in enumerate(plan["ops"]):
-        for buf, j, src in copies:
+        for buf, j, src, *convert in copies:
             env[f"b{i}"] = buf
-            lines.append(f"b{i}[{j}] = row[{src}]")
+            if convert:              # a connection that converts its value (SSP units): constants bound
+                env[f"k{i}_{j}"], env[f"o{i}_{j}"] = convert
+                lines.append(f"b{i}[{j}] = row[{src}] * k{i}_{j} + o{i}_{j}")
+            else:
+                lines.append(f"b{i}[{j}] = row[{src}]")
         env[f"f{i}"] = call
         for m, a in enumerate(args):
             env[f"a{i}_{m}"] = a

@@ -42,11 +42,20 @@ def schedule(names, order, reads, column, drives, deps, inputs_vr, algorithm):
     row); ``column[(unit, vr)]``: an output's index in the row; ``drives``: (unit, vr, _) of
     the inputs driven from outside; ``deps[unit][output]``: the inputs it depends on;
     ``inputs_vr[unit][input]``: their value references. Returns entries ``("read", unit,
-    vrs, offset)`` and ``("write", unit, [(vr, ("row", i) or ("drive", j))])``.
+    vrs, offset)`` and ``("write", unit, [(vr, ("row", i) or ("drive", j))])``; the write of a
+    connection that converts its value (SSP units, ``system.ConvertedInput``) takes it as
+    ``("row", i, factor, offset)``: the row's value times factor plus offset.
     """
     if algorithm == "jacobi":
         return _jacobi(names, order, reads, column, drives)
     return _gauss_seidel(names, order, reads, column, drives, deps, inputs_vr)
+
+
+def _from_row(bc, i):
+    """The source of the write into the end connector ``bc`` of a connection from row index ``i``:
+    ("row", i), or ("row", i, factor, offset) when the connection converts the value."""
+    conv = getattr(bc, "conversion", None)
+    return ("row", i) if conv is None else ("row", i, conv.factor, conv.offset)
 
 
 class _Writes:
@@ -74,7 +83,7 @@ def _jacobi(names, order, reads, column, drives):
         if vrs:
             out.append(("read", u, vrs, offset))
     for a, ac, b, bc, svr, dvr in order:
-        writes.add(b, dvr, ("row", column[(a, svr)]))
+        writes.add(b, dvr, _from_row(bc, column[(a, svr)]))
     for j, (comp, vr, _) in enumerate(drives):
         writes.add(comp, vr, ("drive", j))
     for u in names:
@@ -114,7 +123,7 @@ def _gauss_seidel(names, order, reads, column, drives, deps, inputs_vr):
                 writes.flush(a)
                 out.append(("read", a, [svr], column[(a, svr)]))
                 partial.add((a, svr))
-        writes.add(b, dvr, ("row", column[(a, svr)]))
+        writes.add(b, dvr, _from_row(bc, column[(a, svr)]))
         written.add((b, dvr))
     for u in names:
         if u not in done and reads[u][0]:
