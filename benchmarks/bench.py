@@ -332,8 +332,8 @@ def master_loop_cost(master, scenario, stop, min_timed_s=None):
 
     counts = []
 
-    def dummy_plan(drives, profile=None):
-        p = plan(drives, profile)
+    def dummy_plan(drives, profile=None, **options):
+        p = plan(drives, profile, **options)
         counts.append(len(p["ops"]) + len(p["steppers"]))
         p["ops"] = [(trivial, (zero,) + args[1:], copies, what) for _, args, copies, what in p["ops"]]
         p["steppers"] = [(trivial, (zero,) + args[1:], name) for _, args, name in p["steppers"]]

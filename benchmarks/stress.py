@@ -86,8 +86,13 @@ def cycles(fmus_dir, n):
     return out
 
 
-def interrupted_runs(fmus_dir, n, seed=1, say=print):
-    """``n`` runs of testbed run large-step, each interrupted by SIGINT or SIGTERM; a list of outcomes."""
+def interrupted_runs(fmus_dir, n, seed=1, say=print, points=None):
+    """``n`` runs of testbed run large-step, each interrupted by SIGINT or SIGTERM; a list of outcomes.
+
+    The signal comes a random delay after the run has locked its results folder, or, with
+    ``points`` (one per run), at a known point: "lock" (as the run has locked its folder, while
+    it loads the FMUs) or "samples" (once its first samples are on disk, in the stepping loop).
+    """
     rng = random.Random(seed)
     outcomes = []
     with tempfile.TemporaryDirectory(prefix="testbed_stress_") as tmp:
@@ -103,7 +108,14 @@ def interrupted_runs(fmus_dir, n, seed=1, say=print):
             started = time.monotonic()
             while not lock.exists() and proc.poll() is None and time.monotonic() - started < 120:
                 time.sleep(0.02)
-            time.sleep(delay)
+            point = points[k] if points else None
+            if point == "samples":
+                folder = Path(tmp) / f"r{k}"
+                while (not any(p.stat().st_size for p in folder.glob(".*.part")) and proc.poll() is None
+                       and time.monotonic() - started < 120):
+                    time.sleep(0.02)
+            elif point is None:
+                time.sleep(delay)
             proc.send_signal(sig)
             try:
                 out, err = proc.communicate(timeout=60)
@@ -113,7 +125,8 @@ def interrupted_runs(fmus_dir, n, seed=1, say=print):
                 outcomes.append({"signal": sig.name, "delay_s": round(delay, 3), "returncode": "hung"})
                 continue
             expected = 128 + int(sig)
-            outcomes.append({"signal": sig.name, "delay_s": round(delay, 3), "returncode": proc.returncode,
+            outcomes.append({"signal": sig.name, "delay_s": round(delay, 3) if point is None else point,
+                             "returncode": proc.returncode,
                              "clean": proc.returncode == expected,
                              "said": (err.strip().splitlines() or [""])[-1][:200]})
             if (k + 1) % max(1, n // 10) == 0:

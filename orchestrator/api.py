@@ -251,7 +251,7 @@ def _number(value):
 
 
 def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_size=None, system=DEFAULT_SYSTEM,
-        save_to=None, name=None, force=False, fmt="csv", progress=None):
+        save_to=None, name=None, force=False, fmt="csv", progress=None, call_timeout=None):
     """Run ``scenario`` through the FMUs of ``system`` (an SSP package) and return a ``Run``.
 
     ``params``: SI values over the scenario's own. ``master``: "gauss-seidel" (dependency
@@ -259,7 +259,9 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
     as the run goes (``name`` default ``run_name``); a run that stops early (a diverging loop,
     an FMU's refusal, Ctrl-C) then keeps its samples, marked partial, and raises
     ``RunStopped`` (or KeyboardInterrupt) saying where they are. ``progress``: a callable
-    ``(step, steps)``, e.g. ``orchestrator.progress.Progress``.
+    ``(step, steps)``, e.g. ``orchestrator.progress.Progress``. ``call_timeout``: seconds any
+    one FMI call may take before the run ends without it (``CallTimeout``, a ``RunStopped``
+    that names the FMU and the call); None, no limit.
     """
     from antenna_testbed.orchestrator.master import Master
 
@@ -284,7 +286,7 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
     if save_to is not None:
         export.check_writable(save_to, [f"{name}.{fmt}", f"{name}.json"], force)
     with Master(ssp, values, algorithm=master, disconnect=s.disconnect, guards=guards_for(values),
-                step_size=step_size) as m:
+                step_size=step_size, call_timeout=call_timeout) as m:
         if save_to is None:
             return Run(s, values, m.run(stop, s.inputs(), progress=progress), master, None, name)
         with export.ResultWriter(save_to, name, m.columns, m.meta, s.columns(), force=force, fmt=fmt,
@@ -301,8 +303,10 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
                 if isinstance(err, KeyboardInterrupt):
                     err.args = (f"{err.args[0] if err.args else ''}; {kept}",)
                     raise
-                raise RunStopped(f"{err}{_hint(err, master)}; {kept}", time=err.time,
-                                 component=getattr(err, "component", None), result=err.result) from None
+                again = type(err)(f"{err}{_hint(err, master)}; {kept}", time=err.time,      # the same kind
+                                  component=getattr(err, "component", None), reason=err.reason, result=err.result)
+                again.abandoned = err.abandoned
+                raise again from None
             path = writer.commit(result.settings)
     return Run.streamed(s, values, result, master, path, name, tee.result(result.settings, m.columns, m.meta),
                         tee.stream)

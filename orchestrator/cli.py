@@ -21,7 +21,6 @@ import math
 import os
 import signal
 import sys
-import threading
 from pathlib import Path
 
 from antenna_testbed.components import __version__, parameters
@@ -29,7 +28,8 @@ from antenna_testbed.components.parameters import SAMPLE_TIME
 from antenna_testbed.components.build import BuildError
 from antenna_testbed.components.parameters import (COMPONENTS, EXTRA_COMPONENTS, JACOBI_STABLE, ParameterError,
                                                    set_options)
-from antenna_testbed.orchestrator.errors import Interrupted, TestbedError, UsageError
+from antenna_testbed.orchestrator import interrupts
+from antenna_testbed.orchestrator.errors import TestbedError, UsageError
 from antenna_testbed.orchestrator.options import parse_sets
 from antenna_testbed.orchestrator.display import plain
 
@@ -132,7 +132,7 @@ def cmd_run(args):
     try:
         run = api.run(scenario, parse_sets(args.set), master=args.master, stop_time=args.stop_time,
                       step_size=args.step_size, system=ssp, save_to=args.out, name=args.name, force=args.force,
-                      fmt="parquet" if args.parquet else "csv", progress=progress)
+                      fmt="parquet" if args.parquet else "csv", progress=progress, call_timeout=args.call_timeout)
     finally:
         if progress:
             progress.close()
@@ -184,6 +184,9 @@ def build_parser():
                    "(smaller and faster for long runs)")
     p.add_argument("--force", action="store_true", help="overwrite existing result files")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--call-timeout", type=float, metavar="SECONDS",
+                   help="end the run, keeping what it recorded, when one FMI call has not returned after SECONDS "
+                        "(default: no limit; Ctrl-C or SIGTERM twice ends a run at once in any case)")
     p.set_defaults(execute=cmd_run)
 
     import importlib
@@ -196,17 +199,14 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
 
-    def terminated(signum, frame):       # SIGTERM like Ctrl-C (the master holds both during FMI calls)
-        raise Interrupted(signum)
-
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, terminated)
+    interrupts.install()                 # SIGTERM like Ctrl-C; noted first (orchestrator.interrupts)
     try:
         return args.execute(args)
     except (TestbedError, ParameterError, BuildError) as err:
         print(f"testbed: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt as err:
+        interrupts.take()
         signum = getattr(err, "signal", signal.SIGINT)
         print(f"testbed: interrupted ({err or signum.name})", file=sys.stderr)
         return 128 + int(signum)

@@ -10,7 +10,8 @@ Each message names the bad input, its value and what is allowed, in one line.
     └── MasterError               a co-simulation that cannot be set up or go on
         └── RunStopped            a run that stopped before its stop time; ``result`` holds
             ├── DivergenceError   every sample up to the stop (what a sink was given
-            └── FmuRefused        otherwise)
+            ├── FmuRefused        otherwise)
+            └── CallTimeout       an FMI call past the run's call time limit
 
 ``components.parameters.ParameterError`` (a parameter name or value the table refuses)
 and ``components.build.BuildError`` live with the components, which know no
@@ -51,8 +52,11 @@ class RunStopped(MasterError):
 
     ``time`` (s) is the last communication point recorded, ``component`` the FMU that
     stopped it (None for the master's own checks), ``reason`` the why in a few words;
-    ``result`` holds every sample up to the stop unless they went to a sink.
+    ``result`` holds every sample up to the stop unless they went to a sink. ``abandoned``
+    is true when an FMI call was still in progress as the run ended.
     """
+
+    abandoned = False
 
     def __init__(self, message, time=math.nan, component=None, reason="", result=None):
         super().__init__(message)
@@ -70,11 +74,26 @@ class FmuRefused(RunStopped):
     """An FMU refused a call of the stepping loop (its reason is in the message)."""
 
 
-class Interrupted(KeyboardInterrupt):
-    """A run stopped by Ctrl-C (SIGINT) or SIGTERM, after the macro step in progress."""
+class CallTimeout(RunStopped):
+    """An FMI call that had not returned within the run's call time limit; the run ended without it."""
 
-    def __init__(self, signum, time=math.nan, result=None):
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C (SIGINT) or SIGTERM: after the macro step in progress, or at once
+    (``detail`` says why) when a second signal comes or the step does not end.
+
+    ``abandoned`` is true when an FMI call was still in progress as the run ended.
+    """
+
+    abandoned = False
+
+    def __init__(self, signum, time=math.nan, result=None, detail=""):
         self.signal = signal.Signals(signum)
         self.time = time
         self.result = result
-        super().__init__(self.signal.name + (f" at t = {time:g} s" if math.isfinite(time) else ""))
+        self.detail = detail
+        super().__init__(self.text())
+
+    def text(self):
+        return (self.signal.name + (f" at t = {self.time:g} s" if math.isfinite(self.time) else "")
+                + (f"; {self.detail}" if self.detail else ""))

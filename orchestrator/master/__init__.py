@@ -31,13 +31,13 @@ times every FMI call of the plan. The package's modules, along the master's jobs
   stop, close), Ctrl-C and SIGTERM held between macro steps.
 """
 
-import contextlib
 import ctypes
 import math
 import shutil
-import signal
+import sys
 import tempfile
 import threading
+import time as _time
 import zipfile
 from dataclasses import replace
 from pathlib import Path
@@ -49,44 +49,37 @@ from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYP
 
 from antenna_testbed.components.parameters import SAMPLE_TIME
 
-from ..errors import DivergenceError, FmuRefused, Interrupted, MasterError, RunStopped, SystemFileError
+from .. import interrupts
+from ..errors import CallTimeout, DivergenceError, FmuRefused, Interrupted, MasterError, RunStopped, SystemFileError
 from ..system import read_ssp
 from . import calls, plan
 from .plan import causal_order
-from .record import CHUNK, Result, _Record, _steps
-from .units import _Unit
+from .record import CHUNK, Result, _Abandoned, _Record, _steps
+from .units import IN_CALL, _Unit
 
-__all__ = ["CHUNK", "DivergenceError", "FmuRefused", "Interrupted", "MASTERS", "Master", "MasterError", "Result",
+__all__ = ["CHUNK", "CallTimeout", "DivergenceError", "FmuRefused", "Interrupted", "MASTERS", "Master", "MasterError", "Result",
            "RunStopped", "causal_order"]
 
 MASTERS = ("gauss-seidel", "jacobi")
 
 
-@contextlib.contextmanager
-def _deferred_interrupts():
-    """Ctrl-C and SIGTERM held while FMI calls run: the handler only notes the signal
-    (``stop[0]``), and the stepping loop stops after the macro step in progress.
+GRACE = 5.0
+"""Seconds the macro step in progress gets to end after a first Ctrl-C or SIGTERM; past them (or
+at a second signal) the run ends without it, keeping what it recorded."""
 
-    A pythonfmu FMU runs Python in this interpreter; Python's default handler would raise
-    KeyboardInterrupt inside the FMU's code, in the middle of a call. Only the main
-    thread can handle signals; elsewhere nothing is changed.
-    """
-    stop = [0]
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
+POLL = 0.05
+"""Seconds between two looks of the watcher at the thread that makes the FMI calls."""
 
-    def note(signum, frame):
-        stop[0] = signum
 
-    previous = {}
-    try:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, note)
-        yield stop
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+def _main_thread():
+    return threading.current_thread() is threading.main_thread()
+
+
+def _stop_python_in(thread):
+    """Raise ``_Abandoned`` in ``thread`` at its next Python bytecode: an FMU whose Python code
+    loops (a pythonfmu FMU runs in this interpreter) then returns from its call with an error,
+    instead of taking the GIL from this thread forever. A call blocked in C is not touched."""
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread.ident), ctypes.py_object(_Abandoned))
 
 
 class Master:
@@ -100,9 +93,26 @@ class Master:
     disconnect : connections (start, start connector, end, end connector) to drop,
         e.g. to drive ``RateLoop.rate_command`` directly.
     guards : {"Component.variable": limit}: |value| beyond the limit stops the run.
+    step_size : the communication step (s), a whole fraction of the 5 ms sample period.
+    call_timeout : seconds any one FMI call may take; a call that has not returned by then
+        ends the run (``CallTimeout``, naming the FMU and the call), keeping what it recorded.
+        None: no limit.
+
+    In the main thread, or with a ``call_timeout``, the FMI calls are made in a thread of
+    their own, watched from the calling thread: Ctrl-C or SIGTERM stops the run after the
+    macro step in progress; a second signal, or a step that has not ended ``GRACE`` s after
+    the first, ends it at once, and a call that never returns is left behind (its FMUs are
+    then not freed: freeing an instance during a call of its own is undefined).
     """
 
-    def __init__(self, ssp, parameters=None, algorithm="gauss-seidel", disconnect=(), guards=None, step_size=None):
+    def __init__(self, ssp, parameters=None, algorithm="gauss-seidel", disconnect=(), guards=None, step_size=None,
+                 call_timeout=None):
+        if call_timeout is not None and not (isinstance(call_timeout, (int, float)) and not isinstance(
+                call_timeout, bool) and math.isfinite(call_timeout) and call_timeout > 0):
+            raise MasterError(f"call time limit {call_timeout!r} s is not allowed; allowed: a positive number of "
+                              f"seconds, or None for no limit")
+        self.call_timeout = None if call_timeout is None else float(call_timeout)
+        self._abandoned = None           # the error that ended a run without its FMI thread
         if algorithm not in MASTERS:
             raise MasterError(f"unknown master {algorithm!r}; allowed: {', '.join(MASTERS)}")
         self.algorithm = algorithm
@@ -128,10 +138,9 @@ class Master:
         self._workdir = tempfile.mkdtemp(prefix="testbed_run_")
         self.units = {}
         try:
-            with _deferred_interrupts() as stop:     # loading calls into the FMUs too
-                self._load(parameters or {}, set(map(tuple, disconnect)))
-            if stop[0]:
-                raise Interrupted(stop[0], 0.0)
+            with interrupts.held() as noted:         # loading calls into the FMUs too
+                self._supervised(lambda: self._load(parameters or {}, set(map(tuple, disconnect))), noted)
+                interrupts.check(0.0)
         except BaseException:
             self.close()
             raise
@@ -271,42 +280,140 @@ class Master:
         for d in drives:
             d["buffer"] = [0.0] * chunk          # refilled in place, a chunk at a time
         record = _Record(self, n, h, chunk, drives, sink)
-        with _deferred_interrupts() as stop:   # every FMI call of the run, initialization included
-            self._initialize(n, h, drives)
-            plan = self._plan([(d["comp"], d["vr"], d["buffer"]) for d in drives], profile)
-            exchange, advance = self._compile(plan)
-            rowview = np.frombuffer(plan["row"], dtype=float, count=len(self.columns))
-            first_exchange, first_view = exchange, rowview
-            if self.algorithm == "jacobi":
-                # as libcosim and Ecos, which iterate the exchange in initialization mode: the
-                # initial values pass through the feedthrough chain, in dependency order, once
-                # before the first step; from then on every exchange follows the steps
-                first = self._plan([(d["comp"], d["vr"], d["buffer"]) for d in drives], profile,
-                                   algorithm="gauss-seidel")
-                first_exchange, _ = self._compile(first)
-                first_view = np.frombuffer(first["row"], dtype=float, count=len(self.columns))
-            guards = [(self.columns.index(k), k, lim) for k, lim in self.guards.items()]
-            try:
-                record.fill_inputs(0)
-                first_exchange(0)
-                record.add(first_view)
-                self._check(first_view, 0.0, guards)
-                if stop[0]:
-                    raise Interrupted(stop[0], 0.0)
-                self._loop(n, h, exchange, advance, rowview, guards, progress, stop, record)
-            except (RunStopped, Interrupted) as err:
-                err.time = (record.count - 1) * h if record.count else math.nan
-                err.result = record.close(self.settings(stop_time, stopped=err))
+        threads = threading.active_count() if self._watched() else None   # the watcher waits without the GIL
+
+        def work():
+            return self._run(stop_time, n, h, drives, record, progress, profile, threads, noted)
+
+        def close(err):
+            def settings(count):
+                err.time = (count - 1) * h if count else math.nan
+                return self.settings(stop_time, stopped=err)
+            err.result = record.close(settings)
+
+        with interrupts.held() as noted:   # every FMI call of the run, initialization included
+            return self._supervised(work, noted, record, close)
+
+    def _run(self, stop_time, n, h, drives, record, progress, profile, threads, noted):
+        """The run itself (``run``), in the thread that makes the FMI calls."""
+        self._initialize(n, h, drives)
+        plan = self._plan([(d["comp"], d["vr"], d["buffer"]) for d in drives], profile, threads=threads)
+        exchange, advance = self._compile(plan)
+        rowview = np.frombuffer(plan["row"], dtype=float, count=len(self.columns))
+        first_exchange, first_view = exchange, rowview
+        if self.algorithm == "jacobi":
+            # as libcosim and Ecos, which iterate the exchange in initialization mode: the
+            # initial values pass through the feedthrough chain, in dependency order, once
+            # before the first step; from then on every exchange follows the steps
+            first = self._plan([(d["comp"], d["vr"], d["buffer"]) for d in drives], profile,
+                               algorithm="gauss-seidel", threads=threads)
+            first_exchange, _ = self._compile(first)
+            first_view = np.frombuffer(first["row"], dtype=float, count=len(self.columns))
+        guards = [(self.columns.index(k), k, lim) for k, lim in self.guards.items()]
+        try:
+            record.fill_inputs(0)
+            first_exchange(0)
+            record.add(first_view)
+            self._check(first_view, 0.0, guards)
+            if noted:
+                raise Interrupted(interrupts.take(), 0.0)
+            self._loop(n, h, exchange, advance, rowview, guards, progress, noted, record)
+        except _Abandoned:
+            raise
+        except (RunStopped, Interrupted) as err:
+            err.time = (record.count - 1) * h if record.count else math.nan
+            err.result = record.close(self.settings(stop_time, stopped=err))
+            raise
+        except Exception as err:               # a fault of the master itself: keep what was made
+            if record.sink_failed:             # ... unless it is the sink's: it says what it kept
                 raise
-            except Exception as err:               # a fault of the master itself: keep what was made
-                if record.sink_failed:             # ... unless it is the sink's: it says what it kept
-                    raise
-                stopped = RunStopped(f"the run failed at t = {max(0, record.count - 1) * h:g} s: "
-                                     f"{type(err).__name__}: {err}", reason=f"{type(err).__name__}: {err}")
-                stopped.time = (record.count - 1) * h if record.count else math.nan
-                stopped.result = record.close(self.settings(stop_time, stopped=stopped))
-                raise stopped from err
+            stopped = RunStopped(f"the run failed at t = {max(0, record.count - 1) * h:g} s: "
+                                 f"{type(err).__name__}: {err}", reason=f"{type(err).__name__}: {err}")
+            stopped.time = (record.count - 1) * h if record.count else math.nan
+            stopped.result = record.close(self.settings(stop_time, stopped=stopped))
+            raise stopped from err
         return record.close(self.settings(stop_time))
+
+    # ------------------------------------------------------------ watching the FMI calls
+    def _watched(self):
+        """True if the FMI calls go to a thread of their own (``_supervised``)."""
+        return self.call_timeout is not None or _main_thread()
+
+    def _supervised(self, work, noted, record=None, close=None):
+        """``work()``, which makes FMI calls, run so that a call that never returns cannot hold
+        the run: in a thread of its own, watched from this one every ``POLL`` s.
+
+        The watcher ends the run when a second signal has come, when the first is ``GRACE`` s
+        old and the work still runs, or when one FMI call has run past ``call_timeout``. It then
+        closes the record (``close(err)``: every complete sample to the sink, marked partial)
+        and raises; the work's thread is left to its call and dropped when it comes back.
+        Outside the main thread and without a time limit the work runs here.
+        """
+        if not self._watched():
+            return work()
+        outcome = {}
+        done = threading.Event()
+
+        def body():
+            try:
+                outcome["value"] = work()
+            except _Abandoned:
+                pass
+            except BaseException as err:
+                outcome["error"] = err
+            finally:
+                done.set()
+
+        thread = threading.Thread(target=body, name="testbed FMI calls", daemon=True)
+        thread.start()
+        first_signal, last_call, since = None, None, _time.monotonic()
+        while not done.wait(POLL):
+            now = _time.monotonic()
+            if noted and first_signal is None:
+                first_signal = now
+            where = self._call_in_progress(thread.ident)
+            key = (record.count if record is not None else 0, where)
+            if key != last_call:
+                last_call, since = key, now
+            err = None
+            at = f" at t = {(record.count - 1) * self.system.step_size:g} s" if record and record.count else ""
+            if noted and (len(noted) > 1 or now - first_signal > GRACE):
+                why = ("a second signal came" if len(noted) > 1 else
+                       f"the step in progress had not ended {GRACE:g} s after it")
+                err = Interrupted(interrupts.take(), detail=f"{why}, and the run ended without waiting for "
+                                  f"{self._describe(where)}")
+            elif self.call_timeout is not None and where is not None and now - since > self.call_timeout:
+                who, call = where
+                err = CallTimeout(f"{who}: {call}{at} had not returned after {self.call_timeout:g} s (the call "
+                                  f"time limit), and the run ended without waiting for it", component=who,
+                                  reason=f"{call} took longer than {self.call_timeout:g} s")
+            if err is not None:
+                self._abandoned = err
+                err.abandoned = True
+                _stop_python_in(thread)
+                if close is not None:
+                    close(err)
+                if isinstance(err, Interrupted):
+                    err.args = (err.text(),)
+                raise err
+        thread.join()
+        if "error" in outcome:
+            raise outcome["error"]
+        return outcome.get("value")
+
+    def _call_in_progress(self, ident):
+        """(FMU, FMI function) that the thread ``ident`` is in, or None (between calls)."""
+        frame = sys._current_frames().get(ident)
+        while frame is not None:
+            table = getattr(self, "_plan_calls", {}).get(frame.f_code)
+            if table is not None:
+                return table.get(frame.f_lineno)
+            frame = frame.f_back
+        return IN_CALL.get(ident)
+
+    @staticmethod
+    def _describe(where):
+        return f"{where[0]}'s {where[1]}" if where else "the call in progress"
 
     def _drive(self, key, source, n, h):
         """An input driven from outside: its FMU, value reference, and a function of the time array."""
@@ -353,7 +460,7 @@ class Master:
             unit.call("exitInitializationMode")
             unit.initialized = True
 
-    def _loop(self, n, h, exchange, advance, rowview, guards, progress, stop, record):
+    def _loop(self, n, h, exchange, advance, rowview, guards, progress, noted, record):
         """Communication points 1..n: exchange, record, check; steps between. An interrupt
         (Ctrl-C, SIGTERM) takes effect after the macro step in progress, never inside an FMI call."""
         every = max(1, n // 100)
@@ -375,8 +482,8 @@ class Master:
             if k == n:
                 break
             advance(k * h)                          # every FMU steps from t = k h
-            if stop[0]:
-                raise Interrupted(stop[0], k * h)
+            if noted:
+                raise Interrupted(interrupts.take(), k * h)
             if progress is not None and k % every == 0:
                 progress(k, n)
         if progress is not None:
@@ -384,9 +491,11 @@ class Master:
 
     def _compile(self, plan):
         """The plan as ``exchange(k)`` and ``advance(t)`` (``calls.compile_plan``)."""
-        return calls.compile_plan(plan, lambda who: self.units[who].reasons(self._mark))
+        exchange, advance = calls.compile_plan(plan, lambda who: self.units[who].reasons(self._mark))
+        self._plan_calls = {f.__code__: f.calls for f in (exchange, advance)}
+        return exchange, advance
 
-    def _plan(self, drives, profile=None, algorithm=None):
+    def _plan(self, drives, profile=None, algorithm=None, threads=None):
         """The FMI calls of one communication point, with their buffers: the schedule of
         ``plan.schedule`` for this package and ``algorithm``, bound by ``calls.bind``."""
         row = (ctypes.c_double * max(1, len(self.columns)))()
@@ -406,7 +515,7 @@ class Master:
         deps = {name: u.deps for name, u in self.units.items()}
         steps = plan.schedule(list(self.units), self.order, reads, column, drives, deps, inputs_vr,
                               algorithm or self.algorithm)
-        return calls.bind(steps, self.units, row, drives, self.system.step_size, profile)
+        return calls.bind(steps, self.units, row, drives, self.system.step_size, profile, threads)
 
     def _check(self, row, t, guards):
         if not np.all(np.isfinite(row)):
@@ -447,6 +556,12 @@ class Master:
         return out
 
     def close(self):
+        if self._abandoned is not None:
+            # a call is still in progress in the abandoned thread: freeing an instance under it is
+            # undefined (a crash, with luck); the instances go with the process
+            self.units = {}
+            shutil.rmtree(self._workdir, ignore_errors=True)
+            return
         for unit in self.units.values():
             try:
                 unit.free()

@@ -1,6 +1,7 @@
 """The run's record: the communication points, a chunk at a time, and the Result they make."""
 
 import math
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,10 @@ def _steps(stop_time, h):
     return int(n)
 
 
+class _Abandoned(Exception):
+    """The run was ended by its watcher: what the FMI thread does from now on is dropped."""
+
+
 class _Record:
     """The run's record, a chunk at a time: to a sink as it fills, or kept for the Result."""
 
@@ -30,10 +35,18 @@ class _Record:
         self.master, self.n, self.h, self.chunk, self.drives, self.sink = master, n, h, chunk, drives, sink
         self.block = np.empty((chunk, len(master.columns)))
         self.filled = 0          # rows of the block in use
-        self.count = 0           # complete rows so far
         self.start = 0           # global index of the block's first row
         self.kept = []           # without a sink: (time, data, driven) of each full block
         self.inputs = {d["key"]: np.empty(chunk) for d in drives}
+        # the FMI thread flushes under the lock; a watcher that ends the run closes the record
+        # under it (a row counts once it is in the block: ``filled`` grows after the copy)
+        self.lock = threading.Lock()
+        self.closed = False
+
+    @property
+    def count(self):
+        """Complete rows so far (once closed, the rows the record kept)."""
+        return self.start if self.closed else self.start + self.filled
 
     def fill_inputs(self, k):
         """The driven inputs' samples k, k + 1, ... for the chunk that starts at point k."""
@@ -52,9 +65,14 @@ class _Record:
             self.flush()
         self.block[self.filled] = row
         self.filled += 1
-        self.count += 1
 
     def flush(self):
+        with self.lock:
+            self._flush()
+
+    def _flush(self):
+        if self.closed:
+            raise _Abandoned()
         if not self.filled:
             return
         m = self.filled
@@ -72,15 +90,23 @@ class _Record:
                 raise
         else:
             self.kept.append((time, data.copy(), {k: v.copy() for k, v in driven.items()}))
-        self.start += m
         self.filled = 0
+        self.start += m
 
     sink_failed = False
 
     def close(self, settings):
-        """Flush what is left; the Result (with the samples, unless they went to the sink)."""
-        if not self.sink_failed:
-            self.flush()
+        """Flush what is left; the Result (with the samples, unless they went to the sink). A
+        watcher that ends the run closes it so, while the FMI thread may still be in a call:
+        whatever that thread records from then on is dropped. ``settings``: a dict, or a
+        function of the number of rows kept that returns it."""
+        with self.lock:
+            if not self.sink_failed:
+                self._flush()
+            self.closed = True
+            return self._result(settings(self.count) if callable(settings) else settings)
+
+    def _result(self, settings):
         cols = len(self.master.columns)
         if self.kept:
             time = np.concatenate([t for t, _, _ in self.kept])

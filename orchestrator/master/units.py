@@ -4,6 +4,7 @@ its fast functions found, freed."""
 import math
 import os
 import re
+import threading
 from pathlib import Path
 
 from fmpy import extract, read_model_description
@@ -15,6 +16,27 @@ from ..errors import MasterError
 from .calls import raw_functions
 
 _PYTHONFMU_FATAL = re.compile(r"Fatal py exception encountered: \[[^\]]*\] \w+\s*(\w+)\((['\"])(.*)\2\)\s*$", re.S)
+
+
+IN_CALL = {}
+"""{thread ident: (FMU, FMI function)} of the calls in progress outside the stepping loop's plan,
+for a watcher that asks which call a thread is in (``Master._call_in_progress``)."""
+
+
+class _Calling:
+    """``with _Calling(name, "fmi2X"):`` around an FMI call made through fmpy."""
+
+    __slots__ = ("what", "ident")
+
+    def __init__(self, name, call):
+        self.what = (name, call)
+
+    def __enter__(self):
+        self.ident = threading.get_ident()
+        IN_CALL[self.ident] = self.what
+
+    def __exit__(self, *exc):
+        IN_CALL.pop(self.ident, None)
 
 
 def _one_line(message):
@@ -55,8 +77,9 @@ class _Unit:
             raise MasterError(f"{name}: {where} cannot be unpacked ({err}); rebuild it with 'testbed build'") from None
         cwd = os.getcwd()
         try:
-            self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
-                                 modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+            with _Calling(name, "loading its binary"):
+                self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
+                                     modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         except Exception as err:  # a missing or unloadable binary
             raise MasterError(f"{name}: the binary of {where} cannot be loaded ({err})") from None
         finally:
@@ -65,7 +88,8 @@ class _Unit:
             os.chdir(cwd)
         mark = len(messages)
         try:
-            self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+            with _Calling(name, "fmi2Instantiate"):
+                self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
         except Exception:
             raise MasterError(f"{name}: {where} cannot be instantiated: {self.reasons(mark)}") from None
         self.raw = raw_functions(self.fmu, self.md)
@@ -134,7 +158,8 @@ class _Unit:
         """``self.fmu.<what>(*args)``, a failure raised as a MasterError with the FMU's own reason."""
         mark = len(self.messages)
         try:
-            return getattr(self.fmu, what)(*args)
+            with _Calling(self.name, "fmi2" + what[0].upper() + what[1:]):
+                return getattr(self.fmu, what)(*args)
         except FMICallException as err:
             raise MasterError(f"{self.name}: {err.function} failed (status {err.status}): "
                               f"{self.reasons(mark)}") from None
@@ -142,7 +167,9 @@ class _Unit:
     def free(self):
         try:
             if self.initialized:
-                self.fmu.terminate()
+                with _Calling(self.name, "fmi2Terminate"):
+                    self.fmu.terminate()
         finally:
             self.initialized = False
-            self.fmu.freeInstance()
+            with _Calling(self.name, "fmi2FreeInstance"):
+                self.fmu.freeInstance()

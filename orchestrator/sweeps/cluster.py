@@ -28,6 +28,7 @@ from pathlib import Path
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
+from antenna_testbed.orchestrator import interrupts
 from antenna_testbed.orchestrator.errors import TestbedError, UsageError
 from antenna_testbed.orchestrator.sweeps import worker as sweep_worker
 from antenna_testbed.orchestrator.sweeps.spec import METRICS
@@ -36,6 +37,10 @@ ATTEMPTS = 3          # submissions of a batch whose task was cancelled, before 
 KILLED_ATTEMPTS = 2   # tasks of a single run whose workers died (each after Dask's own retries), before it fails
 BATCH_FACTOR = 4      # a batch is the runs left / (BATCH_FACTOR * worker threads)
 MAX_BATCH = 32        # runs in a batch at most (the journal and the progress move at least this often)
+POLL = 0.05           # seconds between two looks for finished batches (and for a signal)
+SILENCE_LOGS = 50     # the local cluster's own log, CRITICAL only: what goes wrong in a run comes back as its
+                      # result; what Dask logs at ERROR is its own (a worker still busy with a run as the
+                      # cluster closes after Ctrl-C logs a failed heartbeat, with a 29-line traceback)
 
 WORKER_CONFIG = {
     # Dask's statistical profiler samples each worker's stacks every 10 ms: off
@@ -187,7 +192,7 @@ def local_cluster(workers, start_method=None):
     try:
         with dask.config.set(config):
             with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                              host="127.0.0.1", silence_logs=40, local_directory=folder) as cluster:
+                              host="127.0.0.1", silence_logs=SILENCE_LOGS, local_directory=folder) as cluster:
                 with Client(cluster) as client:
                     yield client
     finally:
@@ -225,9 +230,16 @@ class Batches:
         try:
             for batch in batches(todo, slots):
                 self.submit(batch)
-            for future in self.done:
-                batch, attempt = self.pending.pop(future)
-                self.settle(future, batch, attempt)
+            while self.pending:
+                # a signal is acted on here, between two results, whether or not its exception
+                # was raised (a sweep holds them: interrupts.held) or swallowed where it landed
+                interrupts.check()
+                ready = self.done.next_batch(block=False)
+                if not ready:
+                    time.sleep(POLL)
+                for future in ready:
+                    batch, attempt = self.pending.pop(future)
+                    self.settle(future, batch, attempt)
         finally:
             left = list(self.pending)
             self.pending = {}

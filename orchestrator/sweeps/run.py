@@ -15,7 +15,7 @@ import time
 import uuid
 from pathlib import Path
 
-from antenna_testbed.orchestrator import export
+from antenna_testbed.orchestrator import export, interrupts
 from antenna_testbed.orchestrator.errors import ExportError, UsageError
 from antenna_testbed.orchestrator.sweeps import files, worker
 from antenna_testbed.orchestrator.sweeps.journal import Journal
@@ -94,11 +94,15 @@ class Sweep:
             raise UsageError(f"executor {executor!r} is not allowed; allowed: {', '.join(EXECUTORS)}")
         done = self.prepare(force=force, resume=resume)
         todo = [i for i in range(len(self.runs)) if i not in done]
-        with self._executor(executor, todo, workers, scheduler) as execute:
-            with export.FolderLock(self.out):
-                done = self.prepare(force=force, resume=resume)     # again, under the folder's lock
-                todo = [i for i in range(len(self.runs)) if i not in done]
-                return self._run(execute, done, todo, resume, progress)
+        # Ctrl-C and SIGTERM are only noted while Dask runs (an exception raised in its callbacks
+        # can be swallowed, or logged as a traceback), and acted on between two results
+        with interrupts.held():
+            with self._executor(executor, todo, workers, scheduler) as execute:
+                interrupts.check()                                  # one that came while it started
+                with export.FolderLock(self.out):
+                    done = self.prepare(force=force, resume=resume)     # again, under the folder's lock
+                    todo = [i for i in range(len(self.runs)) if i not in done]
+                    return self._run(execute, done, todo, resume, progress)
 
     def _run(self, execute, done, todo, resume, progress):
         results, ran, signum = dict(done), [], None
@@ -120,7 +124,9 @@ class Sweep:
         with self.journal.open(fresh=not resume) as journal:
             try:
                 self.reason = execute(todo, record)
+                interrupts.check()                   # one that came with the last result
             except KeyboardInterrupt as err:
+                interrupts.take()
                 signum = getattr(err, "signal", signal.SIGINT)
         self.elapsed = time.perf_counter() - t0
         self.missing = [i for i in range(len(self.runs)) if i not in results]
@@ -166,6 +172,7 @@ class Sweep:
 
     def _serial(self, name, todo, record):
         for i in todo:
+            interrupts.check()
             record(worker.run_one(name, self.plan, i, self.params_of(i), self.series))
         return ""
 

@@ -20,7 +20,10 @@ def test_hundreds_of_instantiate_free_cycles_end_cleanly_without_growing(fmus_di
 
 @pytest.mark.slow
 def test_interrupted_runs_end_with_their_signals_exit_status(fmus_dir):
-    runs = stress.interrupted_runs(fmus_dir, 4, seed=3, say=lambda *a: None)
+    """Signals at known points of the run (while it loads its FMUs, and in its stepping loop),
+    not after delays that a busy machine stretches past the point meant."""
+    runs = stress.interrupted_runs(fmus_dir, 4, seed=3, say=lambda *a: None,
+                                   points=["lock", "samples", "lock", "samples"])
     assert [r["signal"] for r in runs] == ["SIGINT", "SIGINT", "SIGTERM", "SIGINT"]
     for r in runs:
         assert r["clean"], r

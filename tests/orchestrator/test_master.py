@@ -205,3 +205,33 @@ def test_a_disturbance_past_theta_2_takes_away_the_load_dependent_countertorque(
     assert ends[2][1] == 0.0
     assert ends[2][2] == pytest.approx(ends[2][3], rel=1e-6)         # the two meshes share the load
     assert abs(ends[1][2] - ends[1][3]) > 20.0                         # 2 N_g dT apart
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_signal_whose_exception_is_swallowed_is_still_acted_on():
+    """A signal that lands in a garbage-collector callback (Dask registers some) raises there, and
+    the gc only prints the exception: the note stays, and the next check acts on it."""
+    import gc
+    import signal
+
+    from antenna_testbed.orchestrator import interrupts
+    from antenna_testbed.orchestrator.errors import Interrupted
+
+    previous = {sig: signal.getsignal(sig) for sig in interrupts.SIGNALS}
+    interrupts.install()
+    try:
+        def callback(phase, info):
+            if phase == "start":
+                signal.raise_signal(signal.SIGTERM)     # its handler runs here and raises: swallowed
+        gc.callbacks.append(callback)
+        try:
+            gc.collect()
+        finally:
+            gc.callbacks.remove(callback)
+        assert interrupts.noted == [signal.SIGTERM]
+        with pytest.raises(Interrupted, match="SIGTERM"):
+            interrupts.check()
+        assert interrupts.noted == []
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

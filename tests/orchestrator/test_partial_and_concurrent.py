@@ -32,6 +32,16 @@ def wait_for_lock(out, proc, timeout=60):
     pytest.fail("the run never took the results folder's lock")
 
 
+def wait_for_samples(out, proc, timeout=120):
+    """Until the run has streamed its first chunk of samples into its temporary file: a known point
+    of the run (its stepping loop), whatever the machine's load."""
+    t0 = time.monotonic()
+    while not any(p.stat().st_size > 0 for p in Path(out).glob(".*.part")):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < timeout, "the run never wrote a sample"
+        time.sleep(0.02)
+
+
 def check_partial(out, name, kind):
     df = pd.read_csv(out / f"{name}.csv")
     meta = json.loads((out / f"{name}.json").read_text())
@@ -48,7 +58,7 @@ def check_partial(out, name, kind):
 def test_an_interrupted_run_keeps_every_sample_up_to_the_stop(fmus_dir, tmp_path, sig, status):
     proc = start_run(fmus_dir, tmp_path, "--stop-time", "2000")
     wait_for_lock(tmp_path, proc)
-    time.sleep(0.5)
+    wait_for_samples(tmp_path, proc)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == status, err

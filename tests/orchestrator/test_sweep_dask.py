@@ -127,6 +127,10 @@ class Done(list):
         while self:
             yield self.pop(0)
 
+    def next_batch(self, block=True):
+        ready = list(self)
+        return ready
+
 
 def drive(outcome, todo, monkeypatch):
     import distributed
@@ -187,3 +191,41 @@ def test_an_external_scheduler_gives_the_serial_results(fmus_dir, tmp_path):
     ran_on = {int(r["worker"].rsplit(":", 1)[1]) for r in remote + failing}
     assert ran_on <= workers and os.getpid() not in ran_on     # on the scheduler's worker processes
     assert [r["status"] for r in failing] == ["ok", "failed", "ok"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("after", [1, 4])
+def test_sigterm_stops_a_series_sweep_with_its_journal_consistent(fmus_dir, tmp_path, after):
+    """SIGTERM once ``after`` results are in the journal (a known point, not a delay): the sweep
+    ends with 143, every journal line is a whole result with its series file, and --resume
+    finishes it. The signal is only noted while Dask runs and acted on between two results, so
+    it cannot be swallowed by a callback it lands in (a gc callback of Dask's)."""
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "long.toml"
+    spec.write_text('name = "long"\nscenario = "large-step"\nstop_time = 10.0\n[random]\nsamples = 30\nseed = 1\n'
+                    '[random.parameters."PositionController.v_max"]\nmin = 0.8\nmax = 1.4\n')
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "antenna_testbed.orchestrator", "--fmus", str(fmus_dir), "sweep", str(spec),
+           "--workers", "2", "--series", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = out / "long.journal.jsonl"
+    t0 = time.monotonic()
+    while not (journal.exists() and len(journal.read_text().splitlines()) > after):      # a header, then results
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < 180, "no result came"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=90)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("testbed: sweep interrupted (SIGTERM)")
+    lines = journal.read_text().splitlines()
+    records = [json.loads(line) for line in lines]             # every line whole (a header, then results)
+    indices = [r["index"] for r in records if "index" in r]
+    assert after <= len(indices) < 30
+    assert all((out / "long" / f"run-{i:04d}.csv").is_file() for i in indices)
+    resumed = subprocess.run(cmd[:-1] + ["--resume", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert len(pd.read_csv(out / "long.csv")) == 30 and not journal.exists()

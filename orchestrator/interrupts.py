@@ -1,0 +1,79 @@
+"""Ctrl-C and SIGTERM: one handler notes each signal; the program stops where it can stop cleanly.
+
+Python runs a signal handler in the main thread, between two bytecodes of whatever runs
+there: inside an FMU's Python code, a garbage-collector callback of Dask, a finally
+clause. An exception raised there can be swallowed (a gc callback's is only printed) or
+tear an FMI call in half. So the handler always *notes* the signal first (``noted``), and
+raises ``Interrupted`` only outside ``held()``. Code that holds signals, or that may have
+had the exception swallowed, asks ``check()`` at the points where it can stop: the master
+after each macro step, a sweep between two results.
+
+``install()`` (the command line) sets the handler for SIGINT and SIGTERM for the life of the
+process; ``held()`` sets it for a block in a process that has not (the API in a notebook),
+and restores what was there before.
+"""
+
+import contextlib
+import signal
+import threading
+
+from .errors import Interrupted
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+noted = []
+"""The signals received and not yet acted on, oldest first (read it, don't keep it)."""
+
+_held = [0]                                         # depth of held() blocks
+
+
+def handler(signum, frame):
+    noted.append(signum)
+    if not _held[0]:
+        raise Interrupted(signum)
+
+
+def _in_main_thread():
+    return threading.current_thread() is threading.main_thread()
+
+
+def install():
+    """The handler for SIGINT and SIGTERM from now on (only the main thread can set it)."""
+    if _in_main_thread():
+        for sig in SIGNALS:
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def held():
+    """A block in which a signal is only noted; yields ``noted`` (true once one has come).
+
+    The handler is set for the block if it is not already the handler (and restored after).
+    Outside the main thread no signal arrives; the block runs as it is.
+    """
+    previous = {}
+    if _in_main_thread():
+        for sig in SIGNALS:
+            if signal.getsignal(sig) is not handler:
+                previous[sig] = signal.signal(sig, handler)
+    _held[0] += 1
+    try:
+        yield noted
+    finally:
+        _held[0] -= 1
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def take():
+    """The first signal noted (None if none), forgetting them all: it is being acted on now."""
+    first = noted[0] if noted else None
+    noted.clear()
+    return first
+
+
+def check(time=float("nan")):
+    """Raise ``Interrupted`` for a signal noted and not acted on yet (its exception may have been
+    swallowed where it landed)."""
+    if noted:
+        raise Interrupted(take(), time)
