@@ -28,7 +28,8 @@ times every FMI call of the plan. The package's modules, along the master's jobs
   messages, free);
 * ``record``: the record of a run, a chunk at a time, and its Result;
 * this module: ``Master``, the run's life (load the package, initialize, step,
-  stop, close), Ctrl-C and SIGTERM held between macro steps.
+  stop, close), Ctrl-C and SIGTERM held between macro steps, and the thread of the FMI
+  calls watched, so that a call that never returns cannot hold the run (``_supervised``).
 """
 
 import ctypes
