@@ -480,6 +480,9 @@ def _value(el, where):
                 raise SystemFileError(f"{where}: parameter {name!r} = {raw!r} is not {'an integer' if tag == 'Integer' else 'a number'}") from None
             if tag == "Real" and not math.isfinite(value):
                 raise SystemFileError(f"{where}: parameter {name!r} = {raw!r} is not finite")
+            if tag == "Integer" and not -2 ** 31 <= value < 2 ** 31:
+                raise SystemFileError(f"{where}: parameter {name!r} = {raw!r} is not allowed; allowed: an ssv:Integer "
+                                      f"from -2147483648 to 2147483647 (FMI 2.0's 32-bit fmi2Integer)")
             return value
     raise SystemFileError(f"{where}: parameter {el.get('name')!r} has no Real, Integer or Boolean value")
 
@@ -519,6 +522,9 @@ def read_ssp(path):
             set_name = PARAMETER_SET
             for el in sysel.findall("ssd:Elements/ssd:Component", NS):
                 name, source = el.get("name"), el.get("source")
+                if not name:
+                    raise SystemFileError(f"{path}: a component (source {source!r}) has no name; allowed: a "
+                                          f"component with a name attribute")
                 for conn in el.findall("ssd:Connectors/ssd:Connector", NS):
                     real = conn.find("ssc:Real", NS)
                     if real is not None and real.get("unit"):
@@ -528,10 +534,10 @@ def read_ssp(path):
                     if kind:
                         types[(name, conn.get("name"))] = kind
                 if not _inside(source):
-                    raise SystemFileError(f"{path}: component {name} refers to {source!r}, which is not a path "
+                    raise SystemFileError(f"{path}: component {_shown(name)} refers to {source!r}, which is not a path "
                                           f"inside the package; an FMU must lie in the package itself")
                 if source not in z.namelist():
-                    raise SystemFileError(f"{path}: component {name} refers to {source}, which is not in the package")
+                    raise SystemFileError(f"{path}: component {_shown(name)} refers to {_shown(source)}, which is not in the package")
                 if name in components:
                     raise SystemFileError(f"{path}: two components are named {name!r}; allowed: one component "
                                           f"of each name")
@@ -541,11 +547,11 @@ def read_ssp(path):
                 for b in el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
                     src = b.get("source")
                     if src and not _inside(src):
-                        raise SystemFileError(f"{path}: the parameter set of {name} is {src!r}, which is not a "
+                        raise SystemFileError(f"{path}: the parameter set of {_shown(name)} is {src!r}, which is not a "
                                               f"path inside the package")
                     ps = ET.fromstring(z.read(src)) if src else b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
                     set_name = ps.get("name") or set_name
-                    file = f"{path}:{src}" if src else f"{path} ({name})"
+                    file = f"{path}:{_shown(src)}" if src else f"{path} ({_shown(name)})"
                     for p in ps.findall("ssv:Parameters/ssv:Parameter", NS):
                         pname = p.get("name")
                         value = _value(p, file)
@@ -579,6 +585,10 @@ def read_ssp(path):
                         inputs.append((i.get("name"), i.get("unit", ""), i.get("element"), i.get("connector")))
                 elif ann.get("type") == FMUS_ANNOTATION:
                     for f in ann.iter(_q("tb", "FMU")):
+                        if not f.get("component") or not f.get("guid"):
+                            raise SystemFileError(f"{path}: an FMU of the {FMUS_ANNOTATION} annotation names no "
+                                                  f"{'component' if not f.get('component') else 'GUID'}; allowed: "
+                                                  f"tb:FMU with a component and a guid")
                         guids[f.get("component")] = f.get("guid")
             step = SAMPLE_TIME
             for m in ssd.iter(_q("osp", "FixedStepMaster")):  # older packages
@@ -589,21 +599,42 @@ def read_ssp(path):
                     step = _seconds(path, "osp:FixedStepAlgorithm baseStepSize", m.get("baseStepSize"), positive=True)
             start = _seconds(path, "DefaultExperiment startTime", de.get("startTime", "0")) if de is not None else 0.0
             stop = _seconds(path, "DefaultExperiment stopTime", de.get("stopTime", "10")) if de is not None else 10.0
+            if not components:
+                raise SystemFileError(f"{path}: the system has no components; allowed: a system of the FMUs in "
+                                      f"the package (ssd:Elements/ssd:Component)")
             fed = {}
             unit_defs = _unit_definitions(ssd)
             for k, (a, ac, b, bc) in enumerate(conns):
+                link = f"{_shown(a)}.{_shown(ac)} -> {_shown(b)}.{_shown(bc)}"
                 for element, connector in ((a, ac), (b, bc)):
                     if element not in components:
-                        raise SystemFileError(f"{path}: a connection {a}.{ac} -> {b}.{bc} names the element "
+                        raise SystemFileError(f"{path}: a connection {link} names the element "
                                               f"{element!r}, which is not a component of the system; "
-                                              f"components: {', '.join(components)}")
+                                              f"components: {', '.join(map(_shown, components))}")
+                    if not connector:
+                        raise SystemFileError(f"{path}: a connection {link} names no connector of "
+                                              f"{_shown(element)}; allowed: a startConnector and an endConnector")
                 if (b, bc) in fed:
-                    raise SystemFileError(f"{path}: the input {b}.{bc} is fed by two connections, from {fed[(b, bc)]} "
-                                          f"and from {a}.{ac}; allowed: one connection into an input")
-                fed[(b, bc)] = f"{a}.{ac}"
+                    raise SystemFileError(f"{path}: the input {_shown(b)}.{_shown(bc)} is fed by two connections, from {fed[(b, bc)]} "
+                                          f"and from {_shown(a)}.{_shown(ac)}; allowed: one connection into an input")
+                fed[(b, bc)] = f"{_shown(a)}.{_shown(ac)}"
                 conv = _connection_conversion(path, elements[(a, ac, b, bc)], (a, ac, b, bc), units, types, unit_defs)
                 if conv is not None:
                     conns[k] = (a, ac, b, ConvertedInput(bc, conv))
+            names = set()
+            for name, _, element, connector in inputs:
+                what = f"{path}: the system input {name!r} (into {_shown(element)}.{_shown(connector)})"
+                if not name or not connector or element not in components:
+                    raise SystemFileError(f"{what} names no input of a component; allowed: a name, and the element "
+                                          f"and connector of a component's input; components: "
+                                          f"{', '.join(map(_shown, components))}")
+                if name in names:
+                    raise SystemFileError(f"{what}: two system inputs are named {name!r}; allowed: one of each name")
+                if (element, connector) in fed:
+                    raise SystemFileError(f"{what}: the input {_shown(element)}.{_shown(connector)} is fed by {fed[(element, connector)]} "
+                                          f"too; allowed: one source for an input")
+                names.add(name)
+                fed[(element, connector)] = f"the system input {name!r}"
     except (zipfile.BadZipFile, KeyError, ET.ParseError, AttributeError, TypeError) as err:
         raise SystemFileError(f"{path} is not a valid SSP package ({err}); rebuild it with 'testbed build'") from None
     return System(components, conns, params, step, start, stop, inputs, set_name, starts, guids,
@@ -676,7 +707,8 @@ def _connection_conversion(path, element, link, units, types, definitions):
     suppressed). SystemFileError, naming the connection, for anything else."""
     a, ac, b, bc = link
     ua, ub = units.get((a, ac)), units.get((b, bc))
-    where = f"{path}: the connection {a}.{ac}{f' ({ua})' if ua else ''} -> {b}.{bc}{f' ({ub})' if ub else ''}"
+    where = (f"{path}: the connection {_shown(a)}.{_shown(ac)}{f' ({_shown(ua)})' if ua else ''} -> "
+             f"{_shown(b)}.{_shown(bc)}{f' ({_shown(ub)})' if ub else ''}")
     raw = element.get("suppressUnitConversion", "false")
     if raw.strip() not in ("true", "false", "1", "0"):
         raise SystemFileError(f"{where} has suppressUnitConversion = {raw!r}; allowed: true or false")
@@ -693,11 +725,11 @@ def _connection_conversion(path, element, link, units, types, definitions):
                                   f"{' and no unit '.join(repr(u) for u in undefined)} to convert between them; "
                                   f"allowed: units that the SSD's ssd:Units defines (ssc:Unit with its ssc:BaseUnit)")
         if fa[0] != fb[0]:
-            raise SystemFileError(f"{where} joins connectors of different dimensions ({ua} is {_dimension(fa[0])}, "
-                                  f"{ub} is {_dimension(fb[0])}), which no unit conversion relates; allowed: "
+            raise SystemFileError(f"{where} joins connectors of different dimensions ({_shown(ua)} is {_dimension(fa[0])}, "
+                                  f"{_shown(ub)} is {_dimension(fb[0])}), which no unit conversion relates; allowed: "
                                   f"connectors whose units have the same SI base units")
         factor, offset = fa[1] / fb[1], (fa[2] - fb[2]) / fb[1]
-        text.append(f"{ua} to {ub}")
+        text.append(f"{_shown(ua)} to {_shown(ub)}")
     if transforms:
         t = transforms[0]
         kind = t.tag.rpartition("}")[2]
@@ -727,6 +759,12 @@ def _connection_conversion(path, element, link, units, types, definitions):
     if (factor, offset) == (1.0, 0.0):
         return None
     return Conversion(factor, offset, f"{', then '.join(text)}: value * {factor!r} + {offset!r}")
+
+
+def _shown(name):
+    """A name of the SSD as a message shows it: as it is, or quoted when it is empty, no text or holds a
+    character that does not print (a newline would break the message's one line)."""
+    return name if isinstance(name, str) and name and name.isprintable() else repr(name)
 
 
 def _seconds(path, what, raw, positive=False):

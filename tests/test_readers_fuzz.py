@@ -1,20 +1,30 @@
 """Arbitrary input to the readers people feed by hand: a clean refusal (the project's own error, one
 message naming the input) or a correct result, never another exception.
 
-Property-based (Hypothesis): command files as text and as bytes, --set values, and SSV parameter
-values (the reader of a package's parameter sets) from arbitrary strings.
+Property-based (Hypothesis): command files as text and as bytes, --set values, SSV parameter
+values (the reader of a package's parameter sets) from arbitrary strings; system packages
+(``system.read_ssp``) whose SystemStructure.ssd or parameter sets are any text or bytes, or the
+package's own XML edited (attributes set to any string or removed, elements dropped, duplicated
+or added, connectors in any units, any transformations), where a result must be a system the
+master can run. What the properties found is kept below as plain cases.
 """
 
+import copy
 import math
 import string
 import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from antenna_testbed.components import parameters
 from antenna_testbed.components.parameters import ParameterError
 from antenna_testbed.orchestrator import command_file
 from antenna_testbed.orchestrator import errors
+from antenna_testbed.orchestrator import system as ssp_system
 from antenna_testbed.orchestrator.options import parse_sets
 
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -94,3 +104,290 @@ def test_any_ssv_value_is_read_or_refused_naming_it(raw, tag):
         return
     assert isinstance(value, (bool, int, float))
     assert not isinstance(value, float) or math.isfinite(value)
+
+
+# ---------------------------------------------------------------- system packages (system.read_ssp)
+SSP_FUZZ = settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                           HealthCheck.too_slow])
+_SKELETONS = {}
+
+
+def skeleton(ssp):
+    """The members of the package ``ssp`` with each FMU emptied: read_ssp only looks them up."""
+    if ssp not in _SKELETONS:
+        with zipfile.ZipFile(ssp) as z:
+            _SKELETONS[ssp] = {n: (b"" if n.endswith(".fmu") else z.read(n)) for n in z.namelist()}
+    return dict(_SKELETONS[ssp])
+
+
+def package(folder, members):
+    path = Path(folder) / "fuzz.ssp"
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    return path
+
+
+def assert_refusal(err, path):
+    """The project's one-line refusal, naming the package."""
+    assert isinstance(err, (errors.TestbedError, ParameterError)), repr(err)
+    assert "\n" not in str(err).strip() and str(path) in str(err), str(err)
+
+
+def assert_valid_system(s, members):
+    """What the master relies on in a System read from a package."""
+    assert s.components and all(isinstance(n, str) and n for n in s.components)
+    for name, source in s.components.items():
+        assert isinstance(source, str) and ssp_system._inside(source) and source in members
+    fed = set()
+    for c in s.connections:
+        assert len(c) == 4 and all(isinstance(x, str) and x for x in c), c
+        assert c[0] in s.components and c[2] in s.components, c
+        assert (c[2], c[3]) not in fed
+        fed.add((c[2], c[3]))
+        conv = ssp_system.conversion(c[3])
+        assert conv is None or math.isfinite(conv.factor) and math.isfinite(conv.offset)
+    for name, unit, element, connector in s.inputs:
+        assert all(isinstance(x, str) and x for x in (name, element, connector)) and isinstance(unit, str)
+        assert element in s.components and (element, connector) not in fed
+    assert math.isfinite(s.step_size) and s.step_size > 0
+    assert math.isfinite(s.start_time) and math.isfinite(s.stop_time)
+    for comp, values in s.parameters.items():
+        assert comp in s.components
+        for pname, value in values.items():
+            assert isinstance(value, (bool, int, float)) and (not isinstance(value, float) or math.isfinite(value))
+            if comp in parameters.PARAMETERS:
+                assert parameters.check(comp, pname, value) == value
+    for comp, values in s.start_values.items():
+        assert comp in s.components
+        assert all(isinstance(v, (bool, int, float)) for v in values.values())
+    assert all(isinstance(k, str) and isinstance(v, str) for k, v in s.guids.items())
+    assert isinstance(s.description, str) and isinstance(s.parameter_set, str)
+
+
+def read_or_refuse(folder, members):
+    path = package(folder, members)
+    try:
+        s = ssp_system.read_ssp(path)
+    except (errors.TestbedError, ParameterError) as err:
+        assert_refusal(err, path)
+        return None
+    assert_valid_system(s, members)
+    return s
+
+
+XML_TEXT = st.text(alphabet=st.characters(blacklist_categories=("Cs",)), max_size=30)
+"""Text an XML attribute can carry (control characters included, which no XML parser takes)."""
+VALUES = st.one_of(XML_TEXT, st.sampled_from(["", " ", "0", "1", "-1", "0.0", "-0", "1e400", "-1e400", "nan", "inf",
+                                              "1_0", "0x10", "true", "false", "yes", "rad", "deg", "deg/s", "m", "1",
+                                              "resources/Plant.fmu", "../x.fmu", "/abs", "C:x", "Plant", "RateLoop",
+                                              "PositionController", "Backlash", "position_command", "default",
+                                              "2147483648", "99999999999999999999999", "1" * 400]),
+                   st.integers().map(str), st.integers(-10 ** 400, 10 ** 400).map(str), st.floats().map(repr))
+ATTRIBUTES = ("name", "source", "unit", "kind", "type", "startElement", "startConnector", "endElement",
+              "endConnector", "suppressUnitConversion", "factor", "offset", "rad", "s", "m", "kg", "stepSize",
+              "baseStepSize", "startTime", "stopTime", "value", "element", "connector", "component", "guid",
+              "description", "version")
+PALETTE = (("ssc", "LinearTransformation"), ("ssc", "BooleanMappingTransformation"),
+           ("ssc", "IntegerMappingTransformation"), ("ssc", "EnumerationMappingTransformation"), ("ssc", "Unit"),
+           ("ssc", "BaseUnit"), ("ssc", "Real"), ("ssc", "Integer"), ("ssc", "Boolean"), ("ssd", "Connection"),
+           ("ssd", "Connector"), ("ssd", "Component"), ("ssd", "Units"), ("ssd", "ParameterBinding"),
+           ("ssd", "ParameterValues"), ("ssv", "ParameterSet"), ("ssv", "Parameters"), ("ssv", "Parameter"),
+           ("ssv", "Real"), ("ssv", "Integer"), ("ssv", "Boolean"), ("osp", "FixedStepAlgorithm"),
+           ("tb", "Input"), ("tb", "FMU"))
+EDITS = st.lists(st.tuples(st.sampled_from(["attribute", "unset", "drop", "duplicate", "insert"]),
+                           st.integers(0, 10 ** 6), st.integers(0, 10 ** 6), VALUES), min_size=1, max_size=6)
+"""Edits of an XML tree: an attribute (the element's own or a name SSP uses) set to any value or
+removed, an element dropped, duplicated, or given a child element of SSP's."""
+
+
+def edit_xml(data, edits):
+    root = ET.fromstring(data)
+    for op, i, j, value in edits:
+        parents = {child: parent for parent in root.iter() for child in parent}
+        elements = list(root.iter())
+        tags = sorted({e.tag for e in elements})            # each kind of element as likely as another
+        same = [e for e in elements if e.tag == tags[i % len(tags)]]
+        el = same[(i // len(tags)) % len(same)]
+        if op == "attribute":
+            names = sorted(el.attrib) + list(ATTRIBUTES)
+            el.set(names[j % len(names)], value)
+        elif op == "unset":
+            if el.attrib:
+                del el.attrib[sorted(el.attrib)[j % len(el.attrib)]]
+        elif op == "insert":
+            prefix, tag = PALETTE[j % len(PALETTE)]
+            ET.SubElement(el, f"{{{ssp_system.NS[prefix]}}}{tag}", {ATTRIBUTES[j % len(ATTRIBUTES)]: value})
+        elif el is not root:
+            parent = parents[el]
+            if op == "drop":
+                parent.remove(el)
+            else:
+                parent.insert(list(parent).index(el), copy.deepcopy(el))
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+SSVS = ("Plant", "RateLoop", "PositionController", "Backlash")
+
+
+@SSP_FUZZ
+@given(data=st.one_of(st.text(max_size=400).map(lambda t: t.encode("utf-8", "surrogatepass")), st.binary(max_size=400)))
+def test_any_text_or_bytes_as_the_system_structure_is_read_or_refused(ssp, tmp_path, data):
+    read_or_refuse(tmp_path, {**skeleton(ssp), "SystemStructure.ssd": data})
+
+
+@SSP_FUZZ
+@given(component=st.sampled_from(SSVS),
+       data=st.one_of(st.text(max_size=400).map(lambda t: t.encode("utf-8", "surrogatepass")), st.binary(max_size=400)))
+def test_any_text_or_bytes_as_a_parameter_set_are_read_or_refused(ssp, tmp_path, component, data):
+    read_or_refuse(tmp_path, {**skeleton(ssp), f"resources/{component}.ssv": data})
+
+
+@SSP_FUZZ
+@given(edits=EDITS)
+def test_an_edited_system_structure_is_read_or_refused(ssp, tmp_path, edits):
+    members = skeleton(ssp)
+    members["SystemStructure.ssd"] = edit_xml(members["SystemStructure.ssd"], edits)
+    read_or_refuse(tmp_path, members)
+
+
+@SSP_FUZZ
+@given(component=st.sampled_from(SSVS), edits=EDITS)
+def test_an_edited_parameter_set_is_read_or_refused(ssp, tmp_path, component, edits):
+    members = skeleton(ssp)
+    members[f"resources/{component}.ssv"] = edit_xml(members[f"resources/{component}.ssv"], edits)
+    read_or_refuse(tmp_path, members)
+
+
+UNIT_NAMES = st.sampled_from(["rad", "deg", "rad/s", "deg/s", "m", "N.m", "furlong", "", "1", "%"])
+BASE_UNIT = st.dictionaries(st.sampled_from(["kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset"]),
+                            VALUES, max_size=4)
+
+
+@SSP_FUZZ
+@given(ends=st.lists(st.tuples(st.integers(0, 5), st.booleans(), st.one_of(UNIT_NAMES, XML_TEXT)), max_size=6),
+       units=st.dictionaries(UNIT_NAMES, BASE_UNIT, max_size=4),
+       transforms=st.lists(st.tuples(st.integers(0, 5), st.sampled_from(["LinearTransformation",
+                                                                            "BooleanMappingTransformation",
+                                                                            "FooTransformation"]),
+                                     st.dictionaries(st.sampled_from(["factor", "offset"]), VALUES, max_size=2),
+                                     st.one_of(st.none(), VALUES)), max_size=3))
+def test_connector_units_and_transformations_are_converted_or_refused(ssp, tmp_path, ends, units, transforms):
+    """The six connections with their connectors in other units (any name, defined or not), units
+    defined with any ssc:BaseUnit, and transformations (any kind, any factor and offset): a
+    conversion with a finite factor and offset, or a one-line refusal naming the connection."""
+    members = skeleton(ssp)
+    root = ET.fromstring(members["SystemStructure.ssd"])
+    q = lambda prefix, tag: f"{{{ssp_system.NS[prefix]}}}{tag}"
+    conns = list(root.iter(q("ssd", "Connection")))
+    connectors = {(comp.get("name"), c.get("name")): c for comp in root.iter(q("ssd", "Component"))
+                  for c in comp.iter(q("ssd", "Connector"))}
+    for k, end, unit in ends:
+        c = conns[k % len(conns)]
+        key = (c.get("endElement"), c.get("endConnector")) if end else (c.get("startElement"), c.get("startConnector"))
+        connectors[key].find("ssc:Real", ssp_system.NS).set("unit", unit)
+    table = root.find("ssd:Units", ssp_system.NS)
+    for name, base in units.items():
+        ET.SubElement(ET.SubElement(table, q("ssc", "Unit"), {"name": name}), q("ssc", "BaseUnit"), base)
+    for k, kind, attrib, suppress in transforms:
+        c = conns[k % len(conns)]
+        ET.SubElement(c, q("ssc", kind), attrib)
+        if suppress is not None:
+            c.set("suppressUnitConversion", suppress)
+    members["SystemStructure.ssd"] = ET.tostring(root, encoding="UTF-8")
+    s = read_or_refuse(tmp_path, members)
+    if s is not None and not transforms:
+        for a, ac, b, bc in s.connections:
+            ua = connectors[(a, ac)].find("ssc:Real", ssp_system.NS).get("unit")
+            ub = connectors[(b, bc)].find("ssc:Real", ssp_system.NS).get("unit")
+            if not ua or not ub or ua == ub:
+                assert ssp_system.conversion(bc) is None
+
+
+@SSP_FUZZ
+@given(component=st.sampled_from(SSVS), k=st.integers(0, 100),
+       tag=st.sampled_from(["its own", "its own", "its own", "Real", "Integer", "Boolean", "String", None]),
+       value=st.one_of(st.none(), VALUES), unit=st.one_of(st.none(), UNIT_NAMES, st.sampled_from(
+           ["rad.s", "deg.s", "deg/s2", "rad/s2", "N.m/rad", "Ohm", "rpm"]), XML_TEXT))
+def test_any_value_of_a_parameter_is_taken_or_refused(ssp, tmp_path, component, k, tag, value, unit):
+    """One parameter of a set given any type element, value and unit."""
+    members = skeleton(ssp)
+    name = f"resources/{component}.ssv"
+    root = ET.fromstring(members[name])
+    ns = ssp_system.NS
+    p = root.findall("ssv:Parameters/ssv:Parameter", ns)[k % len(root.findall("ssv:Parameters/ssv:Parameter", ns))]
+    if tag == "its own":
+        tag = p[0].tag.rpartition("}")[2]
+    for child in list(p):
+        p.remove(child)
+    if tag is not None:
+        attrib = {key: v for key, v in (("value", value), ("unit", unit)) if v is not None}
+        ET.SubElement(p, f"{{{ns['ssv']}}}{tag}", attrib)
+    members[name] = ET.tostring(root, encoding="UTF-8")
+    s = read_or_refuse(tmp_path, members)
+    if s is not None:
+        table = parameters.table(component)
+        taken = s.parameters[component].get(p.get("name"))
+        assert taken is not None and isinstance(taken, {"Real": float, "Integer": int, "Boolean": bool}[
+            table[p.get("name")].kind])
+
+
+# ---------------------------------------------------------------- what the properties found
+def ssd_edited(ssp, old, new):
+    members = skeleton(ssp)
+    assert members["SystemStructure.ssd"].count(old) >= 1, old
+    members["SystemStructure.ssd"] = members["SystemStructure.ssd"].replace(old, new)
+    return members
+
+
+def refused(folder, members, fragment):
+    path = package(folder, members)
+    with pytest.raises(errors.SystemFileError) as err:
+        ssp_system.read_ssp(path)
+    assert_refusal(err.value, path)
+    assert fragment in str(err.value), str(err.value)
+
+
+def test_found_an_integer_of_400_digits_in_a_parameter_set(ssp, tmp_path):
+    """int('1' * 400) is a Python int; the parameter table's float() of it raised OverflowError."""
+    members = skeleton(ssp)
+    members["resources/Backlash.ssv"] = members["resources/Backlash.ssv"].replace(
+        b'<ssv:Integer value="1"', b'<ssv:Integer value="' + b"1" * 400 + b'"')
+    refused(tmp_path, members, "parameter 'mode' = '" + "1" * 400 + "' is not allowed; allowed: an ssv:Integer "
+                               "from -2147483648 to 2147483647")
+
+
+def test_found_a_system_structure_without_elements(ssp, tmp_path):
+    """A System without ssd:Elements was a system of no components, whose input drove nothing."""
+    members = skeleton(ssp)
+    root = ET.fromstring(members["SystemStructure.ssd"])
+    system = root.find("ssd:System", ssp_system.NS)
+    system.remove(system.find("ssd:Elements", ssp_system.NS))
+    system.remove(system.find("ssd:Connections", ssp_system.NS))
+    members["SystemStructure.ssd"] = ET.tostring(root)
+    refused(tmp_path, members, "the system has no components")
+
+
+@pytest.mark.parametrize("old, new, fragment", [
+    (b'<ssd:Component name="Backlash"', b'<ssd:Component', "a component (source 'resources/Backlash.fmu') has no name"),
+    (b'endElement="Plant" endConnector="torque_command_2"', b'endElement="Plant"',
+     "a connection Backlash.torque_command_2 -> Plant.None names no connector of Plant"),
+    (b'element="PositionController" connector="position_command"', b'connector="position_command"',
+     "the system input 'position_command' (into None.position_command) names no input of a component"),
+    (b'element="PositionController" connector="position_command"', b'element="Position&#10;Controller" '
+     b'connector="position_command"', "(into 'Position\\nController'.position_command) names no input"),
+    (b'element="PositionController" connector="position_command"',
+     b'element="PositionController" connector="encoder_position"',
+     "the input PositionController.encoder_position is fed by Plant.encoder_position too"),
+    (b'<tb:FMU component="Plant" ', b'<tb:FMU ', "an FMU of the antenna-testbed-fmi.fmus annotation names no "
+                                              "component"),
+], ids=["component-without-name", "connection-without-end-connector", "input-without-element",
+        "newline-in-an-element", "input-a-connection-feeds", "fmu-without-component"])
+def test_found_a_system_structure_that_names_nothing(ssp, tmp_path, old, new, fragment):
+    """What the reader took before: a system input without its element (the master then failed with a
+    bare KeyError), a connection without its end connector or a component without a name (taken as
+    None: refused later in words about None), a tb:FMU without its component, and a newline in a name,
+    which split the refusal in two lines. A system input into an input that a connection feeds ran, its
+    values overwritten by the connection's at every step; that one is not a Hypothesis find but the
+    property's (assert_valid_system), added with the others."""
+    refused(tmp_path, ssd_edited(ssp, old, new), fragment)
