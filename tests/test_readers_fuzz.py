@@ -6,18 +6,27 @@ values (the reader of a package's parameter sets) from arbitrary strings; system
 (``system.read_ssp``) whose SystemStructure.ssd or parameter sets are any text or bytes, or the
 package's own XML edited (attributes set to any string or removed, elements dropped, duplicated
 or added, connectors in any units, any transformations), where a result must be a system the
-master can run. What the properties found is kept below as plain cases.
+master can run; and sweep specifications (``sweeps.spec``: ``load_spec``, ``build``,
+``spec_from_args``) from any text, any TOML values in a valid spec and any options. What the
+properties found is kept below as plain cases, the defects of sweeps/spec.py that are not fixed
+yet as expected failures.
 """
 
+import contextlib
 import copy
+import datetime
+import io
+import json
 import math
 import string
+import traceback
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, given, reject, settings
 from hypothesis import strategies as st
 
 from antenna_testbed.components import parameters
@@ -26,6 +35,7 @@ from antenna_testbed.orchestrator import command_file
 from antenna_testbed.orchestrator import errors
 from antenna_testbed.orchestrator import system as ssp_system
 from antenna_testbed.orchestrator.options import parse_sets
+from antenna_testbed.orchestrator.sweeps import spec as sweep_spec
 
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
@@ -332,6 +342,239 @@ def test_any_value_of_a_parameter_is_taken_or_refused(ssp, tmp_path, component, 
             table[p.get("name")].kind])
 
 
+# ---------------------------------------------------------------- sweep specifications (sweeps.spec)
+SPEC_FUZZ = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                            HealthCheck.too_slow])
+
+
+def toml_string(text):
+    """``text`` as a TOML basic string."""
+    out = []
+    for ch in text:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v == math.inf else ("-inf" if v == -math.inf else repr(v)))
+    if isinstance(v, str):
+        return toml_string(v)
+    if isinstance(v, (datetime.date, datetime.time)):
+        return v.isoformat()
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    return "{" + ", ".join(f"{toml_string(k)} = {toml_value(x)}" for k, x in v.items()) + "}"
+
+
+def toml_document(spec):
+    return "".join(f"{toml_string(k)} = {toml_value(v)}\n" for k, v in spec.items())
+
+
+KEYS = st.one_of(st.sampled_from(["RateLoop.k_rate", "RateLoop.k_rp", "PositionController.v_max", "Backlash.mode",
+                                  "PositionController.anti_windup", "Plant.substeps", "Plant.encoder_resolution",
+                                  "Wind.seed", "LQGDesign.design_wind_speed", "X.y", "RateLoop", "",
+                                  " RateLoop.k_rate ", "RateLoop.k_rate.x"]), st.text(max_size=12))
+"""Keys of parameters, as people write them and as they might."""
+TEXT = st.text(alphabet=st.characters(blacklist_categories=("Cs",)), max_size=20)
+LEAVES = st.one_of(st.booleans(), st.integers(), st.integers(-10 ** 400, 10 ** 400), st.floats(),
+                   st.sampled_from([0, 1, 2, -1, 0.5, 1e-300, 1e300, 100_000, 100_001, 86_400, 86_401, 0.005]),
+                   TEXT, st.sampled_from(["small-step", "large-step", "command", "frequency-response",
+                                          "wind-gusts", "jacobi", "gauss-seidel", "position", "rate", "1.5", "true",
+                                          "../x.csv", "\x00", "nowhere.csv", ".", "/"]),
+                   st.dates(), st.datetimes(), st.times())
+TOML_VALUES = st.recursive(LEAVES, lambda inner: st.one_of(st.lists(inner, max_size=4),
+                                                           st.dictionaries(st.one_of(KEYS, st.sampled_from(
+                                                               ["start", "stop", "num", "min", "max", "log",
+                                                                "values", "samples", "seed", "parameters"])),
+                                                               inner, max_size=4)), max_leaves=8)
+"""Any value a TOML file can hold."""
+PATHS = st.sampled_from([("scenario",), ("stop_time",), ("master",), ("name",), ("command_file",), ("set",),
+                         ("grid",), ("random",), ("frequency_response",), ("extra",),
+                         ("set", "*"), ("grid", "*"), ("grid", "RateLoop.k_rate"), ("grid", "RateLoop.k_rate", "start"),
+                         ("grid", "RateLoop.k_rate", "stop"), ("grid", "RateLoop.k_rate", "num"),
+                         ("random", "samples"), ("random", "seed"), ("random", "parameters"),
+                         ("random", "parameters", "*"), ("random", "parameters", "RateLoop.k_rate", "min"),
+                         ("random", "parameters", "RateLoop.k_rate", "max"),
+                         ("random", "parameters", "RateLoop.k_rate", "log"),
+                         ("random", "parameters", "RateLoop.k_rate", "values"), ("frequency_response", "loop"),
+                         ("frequency_response", "frequencies_hz"), ("frequency_response", "amplitude"),
+                         ("frequency_response", "discard"), ("frequency_response", "periods")])
+SPEC_EDITS = st.lists(st.tuples(PATHS, KEYS, st.one_of(st.just(None), TOML_VALUES)), min_size=1, max_size=5)
+"""Edits of a valid spec: the value at a key (``*``: a parameter key) set to any TOML value, or removed (None)."""
+
+BASES = [
+    {"scenario": "small-step", "stop_time": 0.5, "grid": {"RateLoop.k_rate": [1.0, 1.2]}},
+    {"scenario": "small-step", "stop_time": 0.5, "set": {"Backlash.mode": 2},
+     "grid": {"RateLoop.k_rate": {"start": 1.0, "stop": 1.2, "num": 3}}},
+    {"scenario": "large-step", "stop_time": 1.0, "master": "jacobi",
+     "random": {"samples": 3, "seed": 1, "parameters": {"RateLoop.k_rate": {"min": 0.5, "max": 1.5, "log": True},
+                                                        "PositionController.anti_windup": {"values": [True, False]}}}},
+    {"scenario": "frequency-response", "frequency_response": {"loop": "rate", "frequencies_hz": [1, 10]},
+     "grid": {"PositionController.v_max": [1.4, 2.8]}},
+]
+
+
+def edit_spec(base, edits):
+    spec = copy.deepcopy(base)
+    for path, key, value in edits:
+        path = tuple(key if p == "*" else p for p in path)
+        table = spec
+        for p in path[:-1]:
+            if not isinstance(table.get(p), dict):
+                table[p] = {}
+            table = table[p]
+        if value is None:
+            table.pop(path[-1], None)
+        else:
+            table[path[-1]] = value
+    return spec
+
+
+def assert_valid_build(built):
+    plan, runs, fixed = built
+    assert plan["kind"] in ("time", "frequency") and plan["master"] in sweep_spec.MASTERS
+    if plan["kind"] == "time":
+        assert sweep_spec.H <= plan["stop"] <= sweep_spec.MAX_STOP_TIME
+        assert np.all(np.isfinite(plan["samples"]))
+    else:
+        assert plan["freqs"] and all(0 < f < 100 for f in plan["freqs"]) and math.isfinite(plan["amplitude"])
+    assert 1 <= len(runs) <= sweep_spec.MAX_RUNS
+    for values in (sweep_spec.to_si(runs[0]), sweep_spec.to_si(runs[-1]), fixed):
+        for comp, named in values.items():
+            for name, value in named.items():
+                parameters.check(comp, name, value)
+    json.dumps(runs, default=float)
+
+
+def known_spec_defect(err):
+    """True for the defects of sweeps/spec.py that these tests found and that are not fixed yet, each
+    kept as an expected failure below (``test_sweep_spec_defect_*``): an integer past float's range
+    (a TOML integer of 309 digits) raises OverflowError, a command_file with a NUL ValueError, arrays
+    nested a thousand deep RecursionError (tomllib), and an unknown key with a newline in it makes
+    the refusal two lines. When they are fixed, the expected failures pass, and this goes."""
+    frames = traceback.extract_tb(err.__traceback__)
+    in_spec = any(f.filename.endswith("spec.py") and "sweeps" in f.filename for f in frames)
+    if isinstance(err, errors.InputFileError):
+        return "\n" in str(err) and "unknown key(s)" in str(err)
+    return in_spec and (isinstance(err, (OverflowError, RecursionError))
+                        or isinstance(err, ValueError) and "embedded null byte" in str(err))
+
+
+def refuses_cleanly(call, *args, naming=""):
+    """``call(*args)``, or None for the project's one-line refusal (naming ``naming``); a known defect
+    is set aside."""
+    try:
+        return call(*args)
+    except (errors.TestbedError, ParameterError) as err:
+        if known_spec_defect(err):
+            reject()
+        assert "\n" not in str(err).strip() and naming in str(err), str(err)
+        return None
+    except Exception as err:
+        if known_spec_defect(err):
+            reject()
+        raise
+
+
+def build_or_refuse(spec, where="sweep spec fuzz.toml"):
+    built = refuses_cleanly(sweep_spec.build, spec, where)
+    if built is not None:
+        assert_valid_build(built)
+    return built
+
+
+def load_or_refuse(path):
+    spec = refuses_cleanly(sweep_spec.load_spec, path, naming=str(path))
+    if spec is None:
+        return None
+    assert isinstance(spec, dict)
+    return build_or_refuse(spec, f"sweep spec {path}")
+
+
+TOMLISH = st.text(alphabet=string.ascii_letters + string.digits + " =[]{}.,\"'#\n\t-+_:", max_size=200)
+
+
+NESTED = st.one_of(st.integers(1, 3000).map(lambda n: f"stop_time = {'[' * n}{']' * n}\n"),
+                   st.integers(1, 3000).map(lambda n: f"stop_time = {'{a = ' * n}1{'}' * n}\n"))
+"""Arrays and inline tables nested up to 3000 deep."""
+SPEC_TEXTS = st.one_of(TOMLISH, st.text(max_size=200), st.dictionaries(st.one_of(st.sampled_from(
+    sweep_spec.SPEC_KEYS), TEXT), TOML_VALUES, max_size=6).map(toml_document), NESTED)
+"""TOML-like text, any text, TOML documents of any keys and values, and values nested deep."""
+
+
+@SPEC_FUZZ
+@given(text=SPEC_TEXTS)
+def test_any_text_as_a_sweep_spec_is_read_or_refused(tmp_path, text):
+    path = tmp_path / "fuzz.toml"
+    path.write_text(text, encoding="utf-8", errors="surrogatepass")
+    load_or_refuse(path)
+
+
+@SPEC_FUZZ
+@given(data=st.binary(max_size=200))
+def test_any_bytes_as_a_sweep_spec_are_read_or_refused(tmp_path, data):
+    path = tmp_path / "fuzz.toml"
+    path.write_bytes(data)
+    load_or_refuse(path)
+
+
+@SPEC_FUZZ
+@given(base=st.sampled_from(BASES), edits=SPEC_EDITS)
+def test_any_value_in_a_valid_sweep_spec_is_taken_or_refused(tmp_path, base, edits):
+    """The spec as Python values (api.sweep takes a dict) and as the TOML file that holds them."""
+    spec = edit_spec(base, edits)
+    build_or_refuse(copy.deepcopy(spec))
+    path = tmp_path / "fuzz.toml"
+    path.write_text(toml_document(spec), encoding="utf-8")
+    load_or_refuse(path)
+
+
+BIG = st.one_of(st.integers(), st.integers(-10 ** 400, 10 ** 400))
+NUMBER_TEXT = st.one_of(BIG.map(str), st.floats().map(repr), st.sampled_from(["1", "2", "0.5", "-1", "0", "1e400"]))
+OPTION_TEXT = st.one_of(TEXT, st.builds(lambda k, v: f"{k}={v}", KEYS, st.one_of(
+    TEXT, st.lists(NUMBER_TEXT, max_size=3).map(",".join), st.lists(NUMBER_TEXT, min_size=2, max_size=3).map(":".join),
+    st.builds(lambda a, b: f"{a}:{b}:log", NUMBER_TEXT, NUMBER_TEXT),
+    st.sampled_from(["1,2", "1:2:3", "1,,2", ",", "true,false", "1:2:lin"]))))
+"""--set, --grid and --random values as people type them, and as they might."""
+OPTIONS = st.lists(st.one_of(
+    st.tuples(st.sampled_from(["--set", "--grid", "--random", "--frequencies", "--scenario", "--name",
+                               "--command-file"]), OPTION_TEXT),
+    st.tuples(st.sampled_from(["--stop-time", "--amplitude"]), st.floats().map(repr)),
+    st.tuples(st.sampled_from(["--samples", "--seed"]), BIG.map(str)),
+    st.tuples(st.just("--loop"), st.sampled_from(["position", "rate"])),
+    st.tuples(st.just("--master"), st.sampled_from(sweep_spec.MASTERS))), max_size=6)
+COMMANDS = st.sampled_from([["--scenario", "small-step", "--stop-time", "0.5"],
+                            ["--scenario", "small-step", "--stop-time", "0.5", "--random", "RateLoop.k_rate=1:2"],
+                            ["--scenario", "small-step", "--stop-time", "0.5", "--grid", "RateLoop.k_rate=1,2"],
+                            ["--scenario", "frequency-response", "--grid", "RateLoop.k_rate=1,2"]])
+
+
+@SPEC_FUZZ
+@given(command=COMMANDS, options=OPTIONS)
+def test_any_sweep_options_are_taken_or_refused(command, options):
+    from antenna_testbed.orchestrator.cli import build_parser
+
+    argv = ["sweep", *command, *(f"{option}={text}" for option, text in options)]
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):
+            args = build_parser().parse_args(argv)
+    except SystemExit:                 # argparse's own refusal of a value of the wrong type
+        return
+    got = refuses_cleanly(sweep_spec.spec_from_args, args)
+    if got is not None:
+        build_or_refuse(*got)
+
+
 # ---------------------------------------------------------------- what the properties found
 def ssd_edited(ssp, old, new):
     members = skeleton(ssp)
@@ -391,3 +634,60 @@ def test_found_a_system_structure_that_names_nothing(ssp, tmp_path, old, new, fr
     values overwritten by the connection's at every step; that one is not a Hypothesis find but the
     property's (assert_valid_system), added with the others."""
     refused(tmp_path, ssd_edited(ssp, old, new), fragment)
+
+
+SPEC_DEFECTS = [
+    ("a grid value of 309 digits", {"grid": {"RateLoop.k_rate": [10 ** 309]}}),
+    ("a stop time of 309 digits", {"stop_time": 10 ** 309}),
+    ("a number of samples of 309 digits", {"random": {"samples": 10 ** 309, "parameters": {
+        "RateLoop.k_rate": {"min": 1, "max": 2}}}}),
+    ("a frequency of 309 digits", {"scenario": "frequency-response", "frequency_response": {
+        "frequencies_hz": [10 ** 309]}}),
+]
+
+
+@pytest.mark.xfail(strict=True, raises=OverflowError, reason="sweeps/spec.py: an integer past float's range "
+                   "(a TOML integer of 309 digits) raises OverflowError in display_value, _number, _whole and "
+                   "frequency_plan (float() and math.isfinite of it); not fixed here")
+@pytest.mark.parametrize("what, change", SPEC_DEFECTS, ids=[w for w, _ in SPEC_DEFECTS])
+def test_sweep_spec_defect_an_integer_past_floats_range(what, change):
+    spec = {"scenario": "small-step", "stop_time": 0.5, "grid": {"RateLoop.k_rate": [1.0, 1.2]}, **change}
+    if "random" in change:
+        spec.pop("grid")
+    with pytest.raises(errors.InputFileError, match="sweep spec x.toml: "):
+        sweep_spec.build(spec, "sweep spec x.toml")
+
+
+@pytest.mark.xfail(strict=True, raises=OverflowError, reason="sweeps/spec.py: --samples, --seed or a grid's NUM "
+                   "of 400 digits raises OverflowError in _whole; not fixed here")
+@pytest.mark.parametrize("option", ["--samples=" + "1" * 400, "--seed=" + "1" * 400,
+                                    "--grid=RateLoop.k_rp=1:2:" + "1" * 400])
+def test_sweep_spec_defect_an_option_past_floats_range(option):
+    from antenna_testbed.orchestrator.cli import build_parser
+
+    args = build_parser().parse_args(["sweep", "--scenario", "small-step", "--random", "RateLoop.k_rate=1:2",
+                                      "--samples=2", option])
+    with pytest.raises(errors.TestbedError):
+        sweep_spec.build(*sweep_spec.spec_from_args(args))
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sweeps/spec.py: build names unknown keys as they "
+                   "are, so a key with a newline makes the refusal two lines; not fixed here")
+def test_sweep_spec_defect_a_newline_in_an_unknown_key(tmp_path):
+    path = tmp_path / "x.toml"
+    path.write_text('"\\u000A" = false\n')
+    with pytest.raises(errors.InputFileError) as err:
+        sweep_spec.build(sweep_spec.load_spec(path), f"sweep spec {path}")
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.xfail(strict=True, raises=(ValueError, RecursionError), reason="sweeps/spec.py: load_spec resolves "
+                   "a command_file with a NUL (ValueError: embedded null byte), and lets tomllib's RecursionError "
+                   "through for arrays nested 3000 deep; not fixed here")
+@pytest.mark.parametrize("text", ['command_file = "a\\u0000b"\n', "stop_time = " + "[" * 3000 + "]" * 3000 + "\n"],
+                         ids=["nul", "nested"])
+def test_sweep_spec_defect_load_spec_lets_an_error_through(tmp_path, text):
+    path = tmp_path / "x.toml"
+    path.write_text(text)
+    with pytest.raises(errors.InputFileError):
+        sweep_spec.load_spec(path)
