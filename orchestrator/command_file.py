@@ -110,32 +110,36 @@ def _header_units(path, cells):
     return factors
 
 
-def read(path):
-    """(times in s, values in rad) of a command file; CommandFileError naming what is wrong."""
-    path = Path(path)
+def _data(path):
+    """The bytes of a command file; CommandFileError if it is missing or larger than MAX_BYTES."""
     if not path.is_file():
         raise CommandFileError(f"command file {path} not found")
     if path.stat().st_size > MAX_BYTES:
         raise CommandFileError(f"command file {path} is {path.stat().st_size / 2**20:.0f} MB; allowed: up to "
                                f"{MAX_BYTES / 2**20:.0f} MB")
-    text = _text(path, path.read_bytes())
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    longest = max(range(len(lines)), key=lambda i: len(lines[i]))
-    if len(lines[longest]) > MAX_LINE:
-        raise CommandFileError(f"{path}, line {longest + 1}: {len(lines[longest])} characters; allowed: up to "
-                               f"{MAX_LINE} (a row is a time and a value)")
-    sep = _separator(lines)
+    return path.read_bytes()
+
+
+def _long_line(path, lineno, length):
+    return CommandFileError(f"{path}, line {lineno}: {length} characters; allowed: up to {MAX_LINE} (a row is a "
+                            f"time and a value)")
+
+
+def _rows(path, numbered, sep, header, factors, times, values):
+    """The row-by-row reader: the rows of ``numbered`` ((line number, line) pairs) appended to
+    ``times`` and ``values`` (s, rad); ``header``: the number of the file's first line that is not
+    blank (a header there is read for its units); ``factors``: (time, value) units so far. Returns
+    the units; CommandFileError at the first line that is not a row."""
     decimal_comma = sep in ("\t", ";", None)
-    t_factor, v_factor = 1.0, DEG
-    times, values = [], []
-    for lineno, line in enumerate(lines, start=1):
+    t_factor, v_factor = factors
+    for lineno, line in numbered:
         cells = _cells(line, sep)
         if not cells:
             continue
         try:
             numbers = [_number(c, decimal_comma) for c in cells]
         except ValueError:
-            if not times and lineno == next(i for i, l in enumerate(lines, 1) if l.strip()):
+            if not times and lineno == header:
                 t_factor, v_factor = _header_units(path, cells)      # the header
                 continue
             raise CommandFileError(f"{path}, line {lineno}: {', '.join(cells[:3])!r} is not a time and a value "
@@ -155,6 +159,11 @@ def read(path):
                                    f"{times[-1] / t_factor:g}; rows must be in time order (a time given twice is a step)")
         times.append(t)
         values.append(v)
+    return t_factor, v_factor
+
+
+def _whole(path, times, values):
+    """(times, values) as arrays once every row is read; CommandFileError if they make no command."""
     if not times:
         raise CommandFileError(f"{path} has no rows; expected time (s), value (deg) rows")
     if times[0] < 0:
@@ -164,6 +173,26 @@ def read(path):
             raise CommandFileError(f"{path}: time {a:g} s is given three times; a step takes two rows "
                                    f"(the value before and the value after)")
     return np.array(times), np.array(values)
+
+
+def _read_rowwise(path):
+    """``read`` a line at a time in Python. Some 4 us and 170 bytes of memory a row."""
+    path = Path(path)
+    text = _text(path, _data(path))
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    longest = max(range(len(lines)), key=lambda i: len(lines[i]))
+    if len(lines[longest]) > MAX_LINE:
+        raise _long_line(path, longest + 1, len(lines[longest]))
+    sep = _separator(lines)
+    header = next((i for i, line in enumerate(lines, 1) if line.strip()), None)
+    times, values = [], []
+    _rows(path, enumerate(lines, 1), sep, header, (1.0, DEG), times, values)
+    return _whole(path, times, values)
+
+
+def read(path):
+    """(times in s, values in rad) of a command file; CommandFileError naming what is wrong."""
+    return _read_rowwise(path)
 
 
 MAX_VALUE = 3600.0 * DEG
