@@ -112,34 +112,12 @@ class System:
     start_values: dict = field(default_factory=dict)   # {component: {input: SI value}}, e.g. a step command
     guids: dict = field(default_factory=dict)          # {component: GUID of the FMU the package was written with}
     description: str = ""                              # the SSD's description of the system (describe())
+    conversions: dict = field(default_factory=dict)    # {(a, ac, b, bc): Conversion} of the connections that
+                                                       # convert their value (SSP units, LinearTransformation)
 
     def __post_init__(self):
         if not self.description:
             self.description = describe(self.components)
-
-
-class ConvertedInput(str):
-    """The name of an input connector whose connection converts the value it carries (SSP 1.0:
-    connectors of different units, an ssc:LinearTransformation): ``conversion`` is the
-    ``Conversion`` from the output's value to the input's.
-
-    ``read_ssp`` puts it as the end connector of such a connection in ``System.connections``, so
-    that the conversion travels with the connection to the master's plan (``master.plan``), which
-    writes ``value * factor + offset`` into the input. It is the connector's name in every other
-    respect (equal to it, hashed as it); formatted (``f"{bc}"``) it also says the conversion, so
-    that a run's settings show it in their connections.
-    """
-
-    def __new__(cls, name, conversion):
-        self = super().__new__(cls, name)
-        self.conversion = conversion
-        return self
-
-    def __format__(self, spec):
-        return f"{str(self)} ({self.conversion.text})" if not spec else str.__format__(str(self), spec)
-
-    def __reduce__(self):
-        return (ConvertedInput, (str(self), self.conversion))
 
 
 @dataclass(frozen=True)
@@ -150,11 +128,6 @@ class Conversion:
     factor: float
     offset: float
     text: str
-
-
-def conversion(connector):
-    """The ``Conversion`` a connection makes into its end ``connector`` (``System.connections``), or None."""
-    return getattr(connector, "conversion", None)
 
 
 def wiring_system(wiring):
@@ -287,7 +260,7 @@ def ssd_xml(system, model_descriptions):
     cel = ET.SubElement(sysel, _q("ssd", "Connections"))
     for a, ac, b, bc in system.connections:
         attrib = {"startElement": a, "startConnector": str(ac), "endElement": b, "endConnector": str(bc)}
-        conv = conversion(bc)
+        conv = system.conversions.get((a, ac, b, bc))
         if conv is not None:
             # the connectors carry the FMUs' own units here: the connection's whole conversion,
             # as a linear transformation instead of any unit conversion (a copy converts alike)
@@ -508,7 +481,7 @@ def read_ssp(path):
     """Read the system from an SSP package; returns a System (sources relative to the package).
 
     A connection that converts its value (connectors of different units, an ssc:LinearTransformation:
-    ``_connection_conversion``) has a ``ConvertedInput`` as its end connector in ``System.connections``."""
+    ``_connection_conversion``) has its ``Conversion`` in ``System.conversions``."""
     path = Path(path)
     if not path.is_file():
         raise SystemFileError(f"system file {path} not found; run 'testbed build' to create it")
@@ -602,9 +575,9 @@ def read_ssp(path):
             if not components:
                 raise SystemFileError(f"{path}: the system has no components; allowed: a system of the FMUs in "
                                       f"the package (ssd:Elements/ssd:Component)")
-            fed = {}
+            fed, conversions = {}, {}
             unit_defs = _unit_definitions(ssd)
-            for k, (a, ac, b, bc) in enumerate(conns):
+            for a, ac, b, bc in conns:
                 link = f"{_shown(a)}.{_shown(ac)} -> {_shown(b)}.{_shown(bc)}"
                 for element, connector in ((a, ac), (b, bc)):
                     if element not in components:
@@ -620,7 +593,7 @@ def read_ssp(path):
                 fed[(b, bc)] = f"{_shown(a)}.{_shown(ac)}"
                 conv = _connection_conversion(path, elements[(a, ac, b, bc)], (a, ac, b, bc), units, types, unit_defs)
                 if conv is not None:
-                    conns[k] = (a, ac, b, ConvertedInput(bc, conv))
+                    conversions[(a, ac, b, bc)] = conv
             names = set()
             for name, _, element, connector in inputs:
                 what = f"{path}: the system input {name!r} (into {_shown(element)}.{_shown(connector)})"
@@ -638,7 +611,7 @@ def read_ssp(path):
     except (zipfile.BadZipFile, KeyError, ET.ParseError, AttributeError, TypeError) as err:
         raise SystemFileError(f"{path} is not a valid SSP package ({err}); rebuild it with 'testbed build'") from None
     return System(components, conns, params, step, start, stop, inputs, set_name, starts, guids,
-                  sysel.get("description") or "")
+                  sysel.get("description") or "", conversions)
 
 
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")

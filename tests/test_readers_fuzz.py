@@ -155,7 +155,7 @@ def assert_valid_system(s, members):
         assert c[0] in s.components and c[2] in s.components, c
         assert (c[2], c[3]) not in fed
         fed.add((c[2], c[3]))
-        conv = ssp_system.conversion(c[3])
+        conv = s.conversions.get(tuple(c))
         assert conv is None or math.isfinite(conv.factor) and math.isfinite(conv.offset)
     for name, unit, element, connector in s.inputs:
         assert all(isinstance(x, str) and x for x in (name, element, connector)) and isinstance(unit, str)
@@ -311,7 +311,7 @@ def test_connector_units_and_transformations_are_converted_or_refused(ssp, tmp_p
             ua = connectors[(a, ac)].find("ssc:Real", ssp_system.NS).get("unit")
             ub = connectors[(b, bc)].find("ssc:Real", ssp_system.NS).get("unit")
             if not ua or not ub or ua == ub:
-                assert ssp_system.conversion(bc) is None
+                assert (a, ac, b, bc) not in s.conversions
 
 
 @SSP_FUZZ

@@ -515,7 +515,7 @@ class Master:
                      for name, u in self.units.items()}
         deps = {name: u.deps for name, u in self.units.items()}
         steps = plan.schedule(list(self.units), self.order, reads, column, drives, deps, inputs_vr,
-                              algorithm or self.algorithm)
+                              algorithm or self.algorithm, self.system.conversions)
         return calls.bind(steps, self.units, row, drives, self.system.step_size, profile, threads)
 
     def _check(self, row, t, guards):
@@ -543,7 +543,7 @@ class Master:
             "system": str(self.ssp),
             "fmu_guids": {name: u.md.guid for name, u in self.units.items()},
             "parameters": self.parameters,
-            "connections": [f"{a}.{ac} -> {b}.{bc}" for a, ac, b, bc, _, _ in self.connections],
+            "connections": [self._link(c) for c in self.connections],
             "causal_order": [f"{a}.{ac} -> {b}.{bc}" for a, ac, b, bc, _, _ in self.order],
         }
         if stopped is not None:
@@ -555,6 +555,12 @@ class Master:
                 "kind": type(stopped).__name__,
             }
         return out
+
+    def _link(self, connection):
+        """"a.ac -> b.bc", with the conversion it makes in parentheses."""
+        a, ac, b, bc = connection[:4]
+        conv = self.system.conversions.get((a, ac, b, bc))
+        return f"{a}.{ac} -> {b}.{bc}" + (f" ({conv.text})" if conv else "")
 
     def close(self):
         if self._abandoned is not None:

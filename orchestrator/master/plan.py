@@ -34,7 +34,7 @@ def causal_order(connections, deps):
     return order
 
 
-def schedule(names, order, reads, column, drives, deps, inputs_vr, algorithm):
+def schedule(names, order, reads, column, drives, deps, inputs_vr, algorithm, conversions=None):
     """The reads and writes of one communication point, in order.
 
     ``names``: the units in the package's order; ``order``: the connections in causal order,
@@ -43,18 +43,19 @@ def schedule(names, order, reads, column, drives, deps, inputs_vr, algorithm):
     the inputs driven from outside; ``deps[unit][output]``: the inputs it depends on;
     ``inputs_vr[unit][input]``: their value references. Returns entries ``("read", unit,
     vrs, offset)`` and ``("write", unit, [(vr, ("row", i) or ("drive", j))])``; the write of a
-    connection that converts its value (SSP units, ``system.ConvertedInput``) takes it as
-    ``("row", i, factor, offset)``: the row's value times factor plus offset.
+    connection that converts its value (``conversions[(a, ac, b, bc)]``, SSP units:
+    ``system.Conversion``) takes it as ``("row", i, factor, offset)``: the row's value times
+    factor plus offset.
     """
+    conversions = conversions or {}
     if algorithm == "jacobi":
-        return _jacobi(names, order, reads, column, drives)
-    return _gauss_seidel(names, order, reads, column, drives, deps, inputs_vr)
+        return _jacobi(names, order, reads, column, drives, conversions)
+    return _gauss_seidel(names, order, reads, column, drives, deps, inputs_vr, conversions)
 
 
-def _from_row(bc, i):
-    """The source of the write into the end connector ``bc`` of a connection from row index ``i``:
-    ("row", i), or ("row", i, factor, offset) when the connection converts the value."""
-    conv = getattr(bc, "conversion", None)
+def _from_row(conv, i):
+    """The source of a connection's write from row index ``i``: ("row", i), or ("row", i, factor,
+    offset) when the connection converts the value (``conv``, a ``system.Conversion``)."""
     return ("row", i) if conv is None else ("row", i, conv.factor, conv.offset)
 
 
@@ -74,7 +75,7 @@ class _Writes:
             self.pending[unit] = []
 
 
-def _jacobi(names, order, reads, column, drives):
+def _jacobi(names, order, reads, column, drives, conversions):
     """Every output read with the inputs of the previous point, then every input written."""
     out = []
     writes = _Writes(names, out)
@@ -83,7 +84,7 @@ def _jacobi(names, order, reads, column, drives):
         if vrs:
             out.append(("read", u, vrs, offset))
     for a, ac, b, bc, svr, dvr in order:
-        writes.add(b, dvr, _from_row(bc, column[(a, svr)]))
+        writes.add(b, dvr, _from_row(conversions.get((a, ac, b, bc)), column[(a, svr)]))
     for j, (comp, vr, _) in enumerate(drives):
         writes.add(comp, vr, ("drive", j))
     for u in names:
@@ -91,7 +92,7 @@ def _jacobi(names, order, reads, column, drives):
     return out
 
 
-def _gauss_seidel(names, order, reads, column, drives, deps, inputs_vr):
+def _gauss_seidel(names, order, reads, column, drives, deps, inputs_vr, conversions):
     """Each unit read once every input its outputs depend on is written in this point; an output
     needed before that is read alone (a partial read)."""
     out = []
@@ -123,7 +124,7 @@ def _gauss_seidel(names, order, reads, column, drives, deps, inputs_vr):
                 writes.flush(a)
                 out.append(("read", a, [svr], column[(a, svr)]))
                 partial.add((a, svr))
-        writes.add(b, dvr, _from_row(bc, column[(a, svr)]))
+        writes.add(b, dvr, _from_row(conversions.get((a, ac, b, bc)), column[(a, svr)]))
         written.add((b, dvr))
     for u in names:
         if u not in done and reads[u][0]:

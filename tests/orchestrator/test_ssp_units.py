@@ -25,7 +25,7 @@ from antenna_testbed.components.units import DEG
 from antenna_testbed.orchestrator import scenarios
 from antenna_testbed.orchestrator.errors import SystemFileError
 from antenna_testbed.orchestrator.master import Master, calls, plan
-from antenna_testbed.orchestrator.system import NS, ConvertedInput, Conversion, conversion, derive_ssp, read_ssp
+from antenna_testbed.orchestrator.system import NS, Conversion, derive_ssp, read_ssp
 
 Q = lambda prefix, tag: f"{{{NS[prefix]}}}{tag}"
 ENCODER = ("Plant", "encoder_position", "PositionController", "encoder_position")
@@ -120,13 +120,13 @@ def worst(got, want, unit=None):
 # ---------------------------------------------------------------- reading
 def test_connectors_of_different_units_convert_through_their_base_units(ssp, tmp_path):
     system = read_ssp(in_degrees(ssp, tmp_path / "deg.ssp"))
-    convs = {tuple(c): conversion(c[3]) for c in system.connections}
+    convs = {tuple(c): system.conversions.get(tuple(c)) for c in system.connections}
     assert convs[ENCODER].factor == pytest.approx(180 / math.pi, rel=1e-15) and convs[ENCODER].offset == 0.0
     assert convs[RATE].factor == pytest.approx(math.pi / 180, rel=1e-15) and convs[RATE].offset == 0.0
     assert "rad to deg" in convs[ENCODER].text and "deg/s to rad/s" in convs[RATE].text
     assert sum(c is not None for c in convs.values()) == 2
     # the unmodified package converts nothing
-    assert all(conversion(c[3]) is None for c in read_ssp(ssp).connections)
+    assert read_ssp(ssp).conversions == {}
 
 
 def test_an_offset_converts_as_the_standard_says(ssp, tmp_path):
@@ -135,7 +135,7 @@ def test_an_offset_converts_as_the_standard_says(ssp, tmp_path):
              "odd": {"kg": "1", "m": "2", "s": "-2", "factor": "4", "offset": "3"}}
     link = ("RateLoop", "torque_command", "Backlash", "torque_command")
     pkg = edited(ssp, tmp_path / "o.ssp", {link[:2]: "mNm", link[2:]: "odd"}, units=units)
-    conv = conversion(dict((tuple(c), c[3]) for c in read_ssp(pkg).connections)[link])
+    conv = read_ssp(pkg).conversions[link]
     assert (conv.factor, conv.offset) == (0.001 / 4, -3 / 4)
 
 
@@ -143,22 +143,22 @@ def test_a_linear_transformation_applies_after_the_unit_conversion(ssp, tmp_path
     """SSP 1.0: the unit conversion first (unless suppressUnitConversion), then target = factor *
     source + offset on the value in the input's unit."""
     both = read_ssp(in_degrees(ssp, tmp_path / "a.ssp", connections={ENCODER: linear(2.0, 1.0)}))
-    conv = conversion(dict((tuple(c), c[3]) for c in both.connections)[ENCODER])
+    conv = both.conversions[ENCODER]
     assert conv.factor == pytest.approx(2 * 180 / math.pi, rel=1e-15) and conv.offset == 1.0
     assert "rad to deg, then ssc:LinearTransformation factor 2.0 offset 1.0" in conv.text
     alone = read_ssp(in_degrees(ssp, tmp_path / "b.ssp", connections={ENCODER: linear(2.0, 1.0, "true")}))
-    conv = conversion(dict((tuple(c), c[3]) for c in alone.connections)[ENCODER])
+    conv = alone.conversions[ENCODER]
     assert (conv.factor, conv.offset) == (2.0, 1.0)
     # suppressed, and no transformation: the value passes unchanged
     none = read_ssp(in_degrees(ssp, tmp_path / "c.ssp", connections={ENCODER: lambda c: c.set(
         "suppressUnitConversion", "true")}))
-    assert conversion(dict((tuple(c), c[3]) for c in none.connections)[ENCODER]) is None
+    assert ENCODER not in none.conversions
 
 
 def test_one_unit_on_both_sides_needs_no_definition(ssp, tmp_path):
     """Both connectors in 'furlong' (defined nowhere): nothing to convert, as before."""
     pkg = edited(ssp, tmp_path / "f.ssp", {ENCODER[:2]: "furlong", ENCODER[2:]: "furlong"}, units={})
-    assert all(conversion(c[3]) is None for c in read_ssp(pkg).connections)
+    assert read_ssp(pkg).conversions == {}
 
 
 def test_a_copy_of_a_converting_package_converts_alike(ssp, tmp_path):
@@ -168,19 +168,18 @@ def test_a_copy_of_a_converting_package_converts_alike(ssp, tmp_path):
     copy = derive_ssp(src, tmp_path / "copy.ssp")
     with zipfile.ZipFile(copy) as z:
         assert b"LinearTransformation" in z.read("SystemStructure.ssd")
-    want = {tuple(c): conversion(c[3]) for c in read_ssp(src).connections}
-    got = {tuple(c): conversion(c[3]) for c in read_ssp(copy).connections}
-    assert {k: v and (v.factor, v.offset) for k, v in got.items()} == \
-        {k: v and (v.factor, v.offset) for k, v in want.items()}
+    want, got = read_ssp(src).conversions, read_ssp(copy).conversions
+    assert len(want) == 2
+    assert {k: (v.factor, v.offset) for k, v in got.items()} == {k: (v.factor, v.offset) for k, v in want.items()}
 
 
-def test_a_converted_connector_pickles_with_its_conversion():
+def test_a_package_with_conversions_pickles_with_them(ssp, tmp_path):
+    """A sweep hands the system to Dask workers: its conversions travel with it."""
     import pickle
 
-    bc = ConvertedInput("encoder_position", Conversion(2.0, 1.0, "x"))
-    back = pickle.loads(pickle.dumps(bc))
-    assert back == "encoder_position" and conversion(back) == Conversion(2.0, 1.0, "x")
-    assert f"{back}" == "encoder_position (x)" and hash(back) == hash("encoder_position")
+    system = read_ssp(in_degrees(ssp, tmp_path / "deg.ssp"))
+    back = pickle.loads(pickle.dumps(system))
+    assert back.conversions == system.conversions and len(back.conversions) == 2
 
 
 # ---------------------------------------------------------------- refusals
@@ -317,11 +316,12 @@ def test_linear_transformations_convert_as_the_units_do(ssp, tmp_path):
 
 # ---------------------------------------------------------------- the plan
 def test_the_schedule_writes_a_converted_connection_with_its_factor_and_offset():
-    conv = Conversion(3.0, 0.5, "x")
-    order = [("A", "y", "B", ConvertedInput("u", conv), 1, 2), ("A", "z", "B", "w", 3, 4)]
+    conversions = {("A", "y", "B", "u"): Conversion(3.0, 0.5, "x")}
+    order = [("A", "y", "B", "u", 1, 2), ("A", "z", "B", "w", 3, 4)]
     for algorithm in ("gauss-seidel", "jacobi"):
         steps = plan.schedule(["A", "B"], order, {"A": ([1, 3], 0), "B": ([], 2)}, {("A", 1): 0, ("A", 3): 1},
-                              [], {"A": {"y": [], "z": []}, "B": {}}, {"A": {}, "B": {"u": 2, "w": 4}}, algorithm)
+                              [], {"A": {"y": [], "z": []}, "B": {}}, {"A": {}, "B": {"u": 2, "w": 4}}, algorithm,
+                              conversions)
         writes = [e for e in steps if e[0] == "write"]
         assert writes == [("write", "B", [(2, ("row", 0, 3.0, 0.5)), (4, ("row", 1))])]
 
