@@ -109,11 +109,13 @@ def command(times, values_deg, name="command"):
                               too_short=command_file.too_short(times, f"command {name!r}"))
 
 
-def scenario_of(scenario):
+def scenario_of(scenario, progress=None):
+    """A Scenario from a name of 'testbed list', a Scenario, or a command file (``progress`` for
+    reading a long one)."""
     if isinstance(scenario, scenarios.Scenario):
         return scenario
     if isinstance(scenario, Path) or (isinstance(scenario, str) and scenario.lower().endswith(".csv")):
-        return scenarios.from_csv(scenario)
+        return scenarios.from_csv(scenario, progress=progress)
     if isinstance(scenario, str):
         return scenarios.get(scenario)
     raise UsageError(f"scenario {scenario!r}: expected a name of 'testbed list', a Scenario or a command file")

@@ -112,7 +112,12 @@ def cmd_run(args):
     if args.scenario == "command":
         if not args.file:
             raise UsageError("run command needs a FILE.csv of time (s), value (deg) rows")
-        scenario = api.scenario_of(Path(args.file))
+        reading = None if args.quiet else Progress(f"reading {args.file}", unit="MiB", scale=1 / 2**20)
+        try:
+            scenario = api.scenario_of(Path(args.file), progress=reading)
+        finally:
+            if reading:
+                reading.close()
     else:
         if args.file:
             raise UsageError(f"scenario {args.scenario!r} takes no file (only 'command FILE.csv' does)")

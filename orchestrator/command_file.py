@@ -74,7 +74,12 @@ class CommandFileError(InputFileError):
 
 def _text(path, data):
     if data.startswith(codecs.BOM_UTF8):
-        return data[3:].decode("utf-8", errors="strict")
+        try:
+            return data[3:].decode("utf-8", errors="strict")
+        except UnicodeDecodeError as err:
+            raise CommandFileError(f"{path}: begins as UTF-8 text (a byte-order mark) but is not valid UTF-8 "
+                                   f"({err.reason} at byte {err.start + 3}); expected time (s), value (deg) "
+                                   f"rows") from None
     for bom, enc in ((codecs.BOM_UTF16_LE, "utf-16-le"), (codecs.BOM_UTF16_BE, "utf-16-be")):
         if data.startswith(bom):
             try:

@@ -261,10 +261,11 @@ def get(name):
         raise ScenarioError(f"unknown scenario {name!r}; allowed: {', '.join(SCENARIOS)}, command FILE.csv") from None
 
 
-def from_csv(path):
-    """A position command from a command file of time (s), value (deg) rows (orchestrator.command_file)."""
+def from_csv(path, progress=None):
+    """A position command from a command file of time (s), value (deg) rows (orchestrator.command_file);
+    ``progress(bytes read, bytes)`` for a read that takes more than a second."""
     path = Path(path)
-    times, values = command_file.read(path)
+    times, values = command_file.read(path, progress=progress)
     stop = max(SAMPLE_TIME, round(times[-1] / SAMPLE_TIME) * SAMPLE_TIME)
     return Scenario(f"command-{path.stem}", f"position command from {path.name}", stop, POSITION_INPUT,
                     command_file.signal(times, values), too_short=command_file.too_short(times, path))
