@@ -43,10 +43,14 @@ class Param:
 def number(value):
     """``float(value)`` for a number as people type it. Python's float() also takes its own literal
     syntax, digit separators included ('1_0' is 10), which no spreadsheet or user means:
-    a string with '_' raises ValueError, as any other text that is no number."""
+    a string with '_' raises ValueError, as any other text that is no number, and so does an int
+    beyond a float's range."""
     if isinstance(value, str) and "_" in value:
         raise ValueError(f"could not convert string to float: {value!r}")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:              # an int of more than 308 digits: no float holds it
+        raise ValueError(f"{value!r} is beyond the range of a float") from None
 
 
 def to_display(value, unit, display_unit):

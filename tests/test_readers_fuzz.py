@@ -19,14 +19,13 @@ import io
 import json
 import math
 import string
-import traceback
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, reject, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from antenna_testbed.components import parameters
@@ -456,34 +455,14 @@ def assert_valid_build(built):
     json.dumps(runs, default=float)
 
 
-def known_spec_defect(err):
-    """True for the defects of sweeps/spec.py that these tests found and that are not fixed yet, each
-    kept as an expected failure below (``test_sweep_spec_defect_*``): an integer past float's range
-    (a TOML integer of 309 digits) raises OverflowError, a command_file with a NUL ValueError, arrays
-    nested a thousand deep RecursionError (tomllib), and an unknown key with a newline in it makes
-    the refusal two lines. When they are fixed, the expected failures pass, and this goes."""
-    frames = traceback.extract_tb(err.__traceback__)
-    in_spec = any(f.filename.endswith("spec.py") and "sweeps" in f.filename for f in frames)
-    if isinstance(err, errors.InputFileError):
-        return "\n" in str(err) and "unknown key(s)" in str(err)
-    return in_spec and (isinstance(err, (OverflowError, RecursionError))
-                        or isinstance(err, ValueError) and "embedded null byte" in str(err))
-
-
 def refuses_cleanly(call, *args, naming=""):
-    """``call(*args)``, or None for the project's one-line refusal (naming ``naming``); a known defect
-    is set aside."""
+    """``call(*args)``, or None for the project's one-line refusal (naming ``naming``); any other
+    exception fails the test."""
     try:
         return call(*args)
     except (errors.TestbedError, ParameterError) as err:
-        if known_spec_defect(err):
-            reject()
         assert "\n" not in str(err).strip() and naming in str(err), str(err)
         return None
-    except Exception as err:
-        if known_spec_defect(err):
-            reject()
-        raise
 
 
 def build_or_refuse(spec, where="sweep spec fuzz.toml"):
@@ -646,11 +625,8 @@ SPEC_DEFECTS = [
 ]
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError, reason="sweeps/spec.py: an integer past float's range "
-                   "(a TOML integer of 309 digits) raises OverflowError in display_value, _number, _whole and "
-                   "frequency_plan (float() and math.isfinite of it); not fixed here")
 @pytest.mark.parametrize("what, change", SPEC_DEFECTS, ids=[w for w, _ in SPEC_DEFECTS])
-def test_sweep_spec_defect_an_integer_past_floats_range(what, change):
+def test_a_sweep_spec_integer_past_floats_range_is_refused(what, change):
     spec = {"scenario": "small-step", "stop_time": 0.5, "grid": {"RateLoop.k_rate": [1.0, 1.2]}, **change}
     if "random" in change:
         spec.pop("grid")
@@ -658,22 +634,28 @@ def test_sweep_spec_defect_an_integer_past_floats_range(what, change):
         sweep_spec.build(spec, "sweep spec x.toml")
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError, reason="sweeps/spec.py: --samples, --seed or a grid's NUM "
-                   "of 400 digits raises OverflowError in _whole; not fixed here")
-@pytest.mark.parametrize("option", ["--samples=" + "1" * 400, "--seed=" + "1" * 400,
-                                    "--grid=RateLoop.k_rp=1:2:" + "1" * 400])
-def test_sweep_spec_defect_an_option_past_floats_range(option):
+@pytest.mark.parametrize("option", ["--samples=" + "1" * 400, "--grid=RateLoop.k_rp=1:2:" + "1" * 400])
+def test_a_sweep_option_past_floats_range_is_refused(option):
     from antenna_testbed.orchestrator.cli import build_parser
 
     args = build_parser().parse_args(["sweep", "--scenario", "small-step", "--random", "RateLoop.k_rate=1:2",
                                       "--samples=2", option])
-    with pytest.raises(errors.TestbedError):
+    with pytest.raises(errors.TestbedError, match=r"= \(an integer of 400 digits\) is not allowed; allowed: 1 to "):
         sweep_spec.build(*sweep_spec.spec_from_args(args))
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sweeps/spec.py: build names unknown keys as they "
-                   "are, so a key with a newline makes the refusal two lines; not fixed here")
-def test_sweep_spec_defect_a_newline_in_an_unknown_key(tmp_path):
+def test_a_seed_of_400_digits_is_a_seed():
+    """NumPy's generator takes a seed of any size: the same seed draws the same values."""
+    from antenna_testbed.orchestrator.cli import build_parser
+
+    def drawn(seed):
+        args = build_parser().parse_args(["sweep", "--scenario", "small-step", "--random", "RateLoop.k_rate=1:2",
+                                          "--samples=3", f"--seed={seed}"])
+        return sweep_spec.build(*sweep_spec.spec_from_args(args))[1]
+    assert drawn("1" * 400) == drawn("1" * 400) != drawn("1" * 399)
+
+
+def test_a_newline_in_an_unknown_key_keeps_the_refusal_one_line(tmp_path):
     path = tmp_path / "x.toml"
     path.write_text('"\\u000A" = false\n')
     with pytest.raises(errors.InputFileError) as err:
@@ -681,13 +663,18 @@ def test_sweep_spec_defect_a_newline_in_an_unknown_key(tmp_path):
     assert "\n" not in str(err.value)
 
 
-@pytest.mark.xfail(strict=True, raises=(ValueError, RecursionError), reason="sweeps/spec.py: load_spec resolves "
-                   "a command_file with a NUL (ValueError: embedded null byte), and lets tomllib's RecursionError "
-                   "through for arrays nested 3000 deep; not fixed here")
 @pytest.mark.parametrize("text", ['command_file = "a\\u0000b"\n', "stop_time = " + "[" * 3000 + "]" * 3000 + "\n"],
                          ids=["nul", "nested"])
-def test_sweep_spec_defect_load_spec_lets_an_error_through(tmp_path, text):
+def test_load_spec_refuses_a_nul_and_a_nesting_too_deep(tmp_path, text):
     path = tmp_path / "x.toml"
     path.write_text(text)
     with pytest.raises(errors.InputFileError):
         sweep_spec.load_spec(path)
+
+
+def test_a_sweep_stop_time_past_a_day_is_refused_before_anything_is_allocated():
+    """A run's inputs are computed whole before it starts: 1e12 s would be 2e14 samples."""
+    spec = {"scenario": "small-step", "stop_time": 1e12, "grid": {"RateLoop.k_rate": [1.0]}}
+    with pytest.raises(errors.InputFileError, match=r"stop_time = 1000000000000.0 is not allowed; allowed: "
+                                                    r"0.005 to 86400"):
+        sweep_spec.build(spec, "sweep spec x.toml")

@@ -31,6 +31,9 @@ FREQUENCY_RESPONSE = "frequency-response"
 MASTERS = ("gauss-seidel", "jacobi")
 MAX_RUNS = 100_000
 MAX_STOP_TIME = 86_400.0
+"""Seconds a sweep's run may simulate at most (a day: 17 million samples, whose inputs a run computes
+whole before it starts)."""
+MAX_STOP_TIME = 86_400.0
 SPEC_KEYS = ("name", "scenario", "command_file", "stop_time", "master", "set", "grid", "random",
              "frequency_response")
 RANDOM_KEYS = ("samples", "seed", "parameters")
@@ -112,22 +115,47 @@ def to_si(values):
     return out
 
 
-def _number(raw, what, src, positive=False, minimum=None):
-    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw):
-        raise src.error(f"{what} = {raw!r} is not a finite number; allowed: "
+def _finite(raw):
+    """True for an int or a float (not a bool) that a float holds, finite."""
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+        return False
+    try:
+        return math.isfinite(raw)
+    except OverflowError:          # an int of more than 308 digits
+        return False
+
+
+def _number(raw, what, src, positive=False, minimum=None, maximum=None):
+    if not _finite(raw):
+        raise src.error(f"{what} = {_short(raw)} is not a finite number; allowed: "
                         + ("a positive number" if positive else "a number"))
-    if positive and raw <= 0 or minimum is not None and raw < minimum:
-        raise src.error(f"{what} = {raw!r} is not allowed; allowed: "
-                        + (f"{minimum:g} or more" if minimum is not None else "a positive number"))
+    if positive and raw <= 0 or minimum is not None and raw < minimum or maximum is not None and raw > maximum:
+        span = (f"{minimum:g} to {maximum:g}" if minimum is not None and maximum is not None else
+                f"{minimum:g} or more" if minimum is not None else "a positive number")
+        raise src.error(f"{what} = {raw!r} is not allowed; allowed: {span}")
     return float(raw)
 
 
 def _whole(raw, what, src, minimum):
-    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not float(raw).is_integer():
-        raise src.error(f"{what} = {raw!r} is not a whole number; allowed: a whole number, {minimum} or more")
+    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or \
+            isinstance(raw, float) and not raw.is_integer():         # (an int of any size is whole)
+        raise src.error(f"{what} = {_short(raw)} is not a whole number; allowed: a whole number, {minimum} or more")
     if raw < minimum:
-        raise src.error(f"{what} = {raw!r} is not allowed; allowed: a whole number, {minimum} or more")
+        raise src.error(f"{what} = {_short(raw)} is not allowed; allowed: a whole number, {minimum} or more")
     return int(raw)
+
+
+def _key(name):
+    """A key as a message shows it: as written, or quoted when it holds what would break the line."""
+    text = str(name)
+    return text if text.isprintable() and text.strip() == text and text else repr(text)
+
+
+def _short(raw):
+    """A value as a message shows it: an int of hundreds of digits by its size."""
+    if isinstance(raw, int) and not isinstance(raw, bool) and abs(raw) >= 10**30:
+        return f"{'-' if raw < 0 else ''}(an integer of {len(str(abs(raw)))} digits)"
+    return repr(raw)
 
 
 # ------------------------------------------------------------------ grid and random axes
@@ -147,7 +175,7 @@ def grid_axis(key, spec, src):
         raise src.error(f"grid {key}: num = 1 with start {start:g} != stop {stop:g}; allowed: num 2 or more, "
                         "or start = stop")
     if num > MAX_RUNS:
-        raise src.error(f"grid {key}: num = {num} is not allowed; allowed: 1 to {MAX_RUNS}")
+        raise src.error(f"grid {key}: num = {_short(num)} is not allowed; allowed: 1 to {MAX_RUNS}")
     return [display_value(key, v, src) for v in np.linspace(start, stop, num).tolist()]
 
 
@@ -201,7 +229,7 @@ def _random_runs(rnd, src):
         raise src.error(f"random = {rnd!r} is not allowed; allowed: a table with samples, seed, parameters")
     unknown = sorted(set(rnd) - set(RANDOM_KEYS))
     if unknown:
-        raise src.error(f"random: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(RANDOM_KEYS)}")
+        raise src.error(f"random: unknown key(s) {', '.join(map(_key, unknown))}; allowed: {', '.join(RANDOM_KEYS)}")
     params = rnd.get("parameters")
     if not isinstance(params, dict) or not params:
         raise src.error(f"random parameters = {params!r} is not allowed; allowed: a table of one or more "
@@ -210,7 +238,7 @@ def _random_runs(rnd, src):
         raise src.error("random: samples missing; allowed: a whole number of draws, 1 or more (--samples)")
     n = _whole(rnd["samples"], "samples", src, 1)
     if n > MAX_RUNS:
-        raise src.error(f"samples = {n} is not allowed; allowed: 1 to {MAX_RUNS}")
+        raise src.error(f"samples = {_short(n)} is not allowed; allowed: 1 to {MAX_RUNS}")
     seed = _whole(rnd.get("seed", 0), "seed", src, 0)
     axes = {k: random_axis(k, v, src) for k, v in params.items()}
     rng = np.random.default_rng(seed)
@@ -226,7 +254,7 @@ def frequency_plan(fr, src):
                         f"{', '.join(FREQUENCY_KEYS)}")
     unknown = sorted(set(fr) - set(FREQUENCY_KEYS))
     if unknown:
-        raise src.error(f"frequency_response: unknown key(s) {', '.join(unknown)}; allowed: "
+        raise src.error(f"frequency_response: unknown key(s) {', '.join(map(_key, unknown))}; allowed: "
                         f"{', '.join(FREQUENCY_KEYS)}")
     loop = fr.get("loop", "position")
     if loop not in ("position", "rate"):
@@ -234,9 +262,9 @@ def frequency_plan(fr, src):
     nyquist = 0.5 / H
     freqs = fr.get("frequencies_hz", [0.5, 1, 2, 4, 8, 12, 16, 20, 30] if loop == "position"
                    else [1, 5, 10, 20, 40, 60, 70, 80, 90])
-    what = f"frequencies_hz = {freqs!r}"
+    what = "frequencies_hz = " + ("[" + ", ".join(map(_short, freqs)) + "]" if isinstance(freqs, list) else _short(freqs))
     if not isinstance(freqs, (list, tuple)) or not freqs or \
-            not all(isinstance(f, (int, float)) and not isinstance(f, bool) for f in freqs):
+            not all(_finite(f) for f in freqs):
         raise src.error(f"{what} is not allowed; allowed: a list of frequencies, Hz")
     freqs = sorted(float(f) for f in freqs)
     if not all(0 < f < nyquist for f in freqs) or len(set(freqs)) != len(freqs):
@@ -269,7 +297,7 @@ def time_plan(spec, src):
                         f"other scenarios (run wind-gusts with 'testbed run wind-gusts --system "
                         f"fmus/testbed-wind.ssp --set Wind.seed=...', or api.run in a loop)")
     stop = spec.get("stop_time")
-    stop = s.stop_time if stop is None else _number(stop, "stop_time", src, minimum=H)
+    stop = s.stop_time if stop is None else _number(stop, "stop_time", src, minimum=H, maximum=MAX_STOP_TIME)
     if stop > MAX_STOP_TIME:
         raise src.error(f"stop_time = {stop:g} is not allowed; allowed: {H:g} to {MAX_STOP_TIME:g} s")
     t = np.arange(int(round(stop / H)) + 1) * H
@@ -295,7 +323,7 @@ def build(spec, where="sweep spec"):
         raise src.error(f"{spec!r} is not a table; allowed: a table of {', '.join(SPEC_KEYS)}")
     unknown = sorted(set(spec) - set(SPEC_KEYS))
     if unknown:
-        raise src.error(f"unknown key(s) {', '.join(unknown)}; allowed: {', '.join(SPEC_KEYS)}")
+        raise src.error(f"unknown key(s) {', '.join(map(_key, unknown))}; allowed: {', '.join(SPEC_KEYS)}")
     name = spec.get("scenario")
     if not name:
         raise src.error(f"no scenario; allowed: --scenario or scenario = ..., one of {scenario_names()}")
@@ -372,7 +400,12 @@ def load_spec(path):
         raise src.error("is not UTF-8 text; allowed: a TOML file") from None
     except tomllib.TOMLDecodeError as err:
         raise src.error(f"is not valid TOML ({' '.join(str(err).split())})") from None
+    except RecursionError:            # arrays or tables nested thousands deep
+        raise src.error("is nested too deep to be read; allowed: a TOML file of the keys testbed sweep "
+                        "--help lists") from None
     if isinstance(spec.get("command_file"), str):
+        if "\0" in spec["command_file"]:
+            raise src.error(f"command_file = {spec['command_file']!r} holds a NUL character; allowed: a file name")
         spec["command_file"] = str((path.parent / spec["command_file"]).resolve())
     return spec
 
