@@ -73,6 +73,10 @@ CASES = [
      "unknown parameter 'kp' of RateLoop; allowed: k_rate, k_rp"),
     ("cli-set-not-a-number", lambda c: c.run("small-step", "--set", "RateLoop.k_rate=fast"), "'fast' is not a number"),
     ("cli-set-digit-separator", lambda c: c.run("small-step", "--set", "RateLoop.k_rate=1_0"), "'1_0' is not a number"),
+    ("cli-call-timeout-zero", lambda c: c.run("small-step", "--call-timeout", "0"),
+     "call time limit 0.0 s is not allowed; allowed: a positive number of seconds"),
+    ("cli-call-timeout-nan", lambda c: c.run("small-step", "--call-timeout", "nan"),
+     "call time limit nan s is not allowed; allowed: a positive number of seconds"),
     ("cli-set-nan", lambda c: c.run("small-step", "--set", "RateLoop.k_rate=nan"), "'nan' is not finite"),
     ("cli-set-inf", lambda c: c.run("small-step", "--set", "Plant.J_a=inf"), "'inf' is not finite"),
     ("cli-set-out-of-range", lambda c: c.run("small-step", "--set", "Backlash.countertorque_ratio=0.3"),
@@ -128,6 +132,9 @@ CASES = [
                                                    str(c.tmp / "cc")], "unknown scenario 'big-step'"),
     # ---------------------------------------------------------------- command files
     ("cmd-missing", lambda c: c.run("command", str(c.tmp / "absent.csv")), "absent.csv not found"),
+    ("cmd-utf8-mark-then-latin1", lambda c: c.run("command", c.file("bom.csv", codecs.BOM_UTF8 + "t,v\n0,0\n1,1 \u00b0\n"
+                                                                    .encode("latin-1"))),
+     "begins as UTF-8 text (a byte-order mark) but is not valid UTF-8"),
     ("cmd-binary", lambda c: c.run("command", c.file("bin.csv", b"\x00\x01\x02PK\x03\x04" * 20)),
      "is not a text file (it holds NUL bytes)"),
     ("cmd-empty", lambda c: c.run("command", c.file("empty.csv", "")), "has no rows"),
@@ -224,6 +231,18 @@ CASES = [
         if n == "SystemStructure.ssd" else d)),
      "the connection Plant.encoder_position (rad) -> PositionController.encoder_position (deg) joins connectors of "
      "different units, and the package defines no unit 'deg' to convert between them"),
+    ("ssp-connector-units-of-other-dimensions", lambda c: c.run("small-step", fmus=c.package(
+        lambda n, d: d.replace(b'description="Encoder reading of the antenna position">\n            <ssc:Real unit="rad" />',
+                               b'description="Encoder reading of the antenna position">\n            <ssc:Real unit="s" />')
+        .replace(b"</ssd:Units>", b'<ssc:Unit name="s"><ssc:BaseUnit s="1" /></ssc:Unit></ssd:Units>')
+        if n == "SystemStructure.ssd" else d)),
+     "PositionController.encoder_position (s) joins connectors of different dimensions (rad is rad, s is s)"),
+    ("ssp-connection-boolean-mapping", lambda c: c.run("small-step", fmus=c.package(
+        lambda n, d: d.replace(b'endElement="PositionController" endConnector="encoder_position" />',
+                               b'endElement="PositionController" endConnector="encoder_position">'
+                               b'<ssc:BooleanMappingTransformation /></ssd:Connection>')
+        if n == "SystemStructure.ssd" else d)),
+     "PositionController.encoder_position (rad) has an ssc:BooleanMappingTransformation, which maps Boolean values"),
     ("ssp-step-zero", lambda c: c.run("small-step", fmus=c.package(
         lambda n, d: d.replace(b'baseStepSize="0.005"', b'baseStepSize="0"') if n == "SystemStructure.ssd" else d)),
      "osp:FixedStepAlgorithm baseStepSize = '0' is not allowed; allowed: a finite number of seconds, more than 0"),
@@ -275,6 +294,21 @@ CASES = [
                                            "RateLoop.kk=1,2", "--out", str(c.out), "--serial"], "'kk'"),
     ("sweep-grid-not-numbers", lambda c: ["--fmus", str(c.fmus_dir), "sweep", "--scenario", "small-step", "--grid",
                                           "RateLoop.k_rate=a,b", "--out", str(c.out), "--serial"], "k_rate"),
+    ("sweep-grid-value-of-309-digits", lambda c: ["--fmus", str(c.fmus_dir), "sweep", c.file(
+        "big.toml", 'scenario = "small-step"\n[grid]\n"RateLoop.k_rate" = [1' + "0" * 309 + "]\n"), "--out",
+        str(c.out), "--serial"], "is not a number"),
+    ("sweep-samples-of-400-digits", lambda c: ["--fmus", str(c.fmus_dir), "sweep", "--scenario", "small-step",
+                                               "--random", "RateLoop.k_rate=1:2", "--samples", "1" * 400, "--out",
+                                               str(c.out), "--serial"], "(an integer of 400 digits) is not allowed"),
+    ("sweep-command-file-nul", lambda c: ["--fmus", str(c.fmus_dir), "sweep", c.file(
+        "nul.toml", 'scenario = "command"\ncommand_file = "a\\u0000b"\n'), "--out", str(c.out), "--serial"],
+     "holds a NUL character"),
+    ("sweep-spec-nested-too-deep", lambda c: ["--fmus", str(c.fmus_dir), "sweep", c.file(
+        "deep.toml", "stop_time = " + "[" * 3000 + "]" * 3000 + "\n"), "--out", str(c.out), "--serial"],
+     "is nested too deep to be read"),
+    ("sweep-stop-time-past-a-day", lambda c: ["--fmus", str(c.fmus_dir), "sweep", "--scenario", "small-step", "--grid",
+                                              "RateLoop.k_rate=1,2", "--stop-time", "1e9", "--out", str(c.out),
+                                              "--serial"], "allowed: 0.005 to 86400"),
     ("sweep-spec-missing", lambda c: ["--fmus", str(c.fmus_dir), "sweep", str(c.tmp / "none.toml"), "--out",
                                       str(c.out), "--serial"], "none.toml"),
     ("sweep-spec-not-toml", lambda c: ["--fmus", str(c.fmus_dir), "sweep", c.file("bad.toml", "name = [unclosed\n"),
