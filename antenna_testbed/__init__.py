@@ -6,7 +6,7 @@ The installed package holds the repository's folders under one name of its own:
 - ``antenna_testbed.orchestrator``: the masters, the experiments, the ``testbed`` command
   (``orchestrator/``);
 - ``antenna_testbed.benchmarks``: the benchmarks (``benchmarks/``);
-- ``antenna_testbed.api``: the Python API for scripted runs (``orchestrator/api.py``).
+- ``antenna_testbed.api``: the Python API for scripted runs (``orchestrator/frontends/api.py``).
 
     from antenna_testbed import api
     run = api.run("small-step", {"Plant.encoder_resolution": 0.0})
@@ -15,7 +15,7 @@ The installed package holds the repository's folders under one name of its own:
 import os
 
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-if os.path.isfile(os.path.join(_ROOT, "pyproject.toml")) and os.path.isfile(os.path.join(_ROOT, "components", "wiring.py")):
+if os.path.isfile(os.path.join(_ROOT, "pyproject.toml")) and os.path.isfile(os.path.join(_ROOT, "components", "cores", "wiring.py")):
     # a checkout (not an installed copy): its folders are this package's subpackages
     __path__.append(_ROOT)
 
@@ -26,7 +26,7 @@ __all__ = ["__version__", "api"]
 
 def __getattr__(name):
     if name == "api":                     # numpy, pandas and fmpy only when the API is used
-        from .orchestrator import api
+        from .orchestrator.frontends import api
 
         return api
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

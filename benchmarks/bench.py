@@ -10,9 +10,9 @@ sine at 16 Hz (``sine-16Hz``, 0.001 deg). Implementations, all on the same
 scenarios and, for the FMU ones, the same FMUs (``fmus/testbed.ssp``):
 
 1. ``core``: the plain-Python cores of the four components stepped together
-   (``components.loop.ClosedLoop``): the in-process baseline, no FMU boundary;
+   (``components.cores.loop.ClosedLoop``): the in-process baseline, no FMU boundary;
 2. ``orchestrator-gauss-seidel`` and ``orchestrator-jacobi``: this project's
-   master (``orchestrator.master.Master``) on the four FMUs;
+   master (``orchestrator.engine.master.Master``) on the four FMUs;
 3. ``libcosim``: the Open Simulation Platform's libcosim (PyPI ``libcosimpy``)
    loading ``fmus/testbed.ssp``;
 4. ``fmpy.ssp``: fmpy's own SSP simulation of the package.
@@ -64,12 +64,16 @@ from pathlib import Path
 
 import numpy as np
 
-from antenna_testbed.components.loop import ClosedLoop
-from antenna_testbed.components.parameters import JACOBI_STABLE, SAMPLE_TIME, by_component
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator import export, scenarios
-from antenna_testbed.orchestrator.errors import UsageError
-from antenna_testbed.orchestrator.display import plain
+from antenna_testbed.components.cores.loop import ClosedLoop
+from antenna_testbed.components.cores.parameters import JACOBI_STABLE, SAMPLE_TIME, by_component
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.engine import export
+from antenna_testbed.orchestrator.engine.display import plain
+from antenna_testbed.orchestrator.engine.errors import UsageError
+from antenna_testbed.orchestrator.engine.master import Master
+from antenna_testbed.orchestrator.engine.master.calls import _timed
+from antenna_testbed.orchestrator.frontends.sweeps import METRICS, LocalScheduler, Sweep, load_spec
+from antenna_testbed.orchestrator.studies import scenarios
 
 COLUMNS = ["scenario", "implementation", "us_per_step", "real_time_factor", "ratio_to_core", "peak_mem_mb"]
 CSV_NAME, JSON_NAME = "benchmarks.csv", "benchmarks.json"
@@ -149,8 +153,6 @@ def core_runner(scenario, stop, params):
 
 
 def orchestrator_runner(ssp, scenario, stop, params, algorithm):
-    from antenna_testbed.orchestrator.master import Master
-
     u, steps = _samples(scenario, stop)
     master = Master(ssp, params, algorithm=algorithm, disconnect=scenario.disconnect)
     h = SAMPLE_TIME
@@ -164,8 +166,8 @@ def orchestrator_runner(ssp, scenario, stop, params, algorithm):
 
 def _libcosim():
     try:
-        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
         from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     except ImportError as err:  # pragma: no cover - depends on the platform's wheel
         raise Unavailable(f"libcosimpy is not importable ({err})") from None
     log_output_level(CosimLogLevel.ERROR)
@@ -175,10 +177,10 @@ def _libcosim():
 def libcosim_runner(ssp, scenario, stop, params):
     """libcosim on the package; the time of its stepping (loading the execution is not timed)."""
     CosimExecution = _libcosim()
+    from libcosimpy._internal import libcosimc
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy._internal import libcosimc
 
     if scenario.input != scenarios.POSITION_INPUT:
         raise Unavailable("only position-command scenarios are wired for libcosim here")
@@ -289,8 +291,6 @@ def peak_mb(run):
 # ------------------------------------------------------------------ where the time goes
 def _timing_inflation(n=20000):
     """us that timing one call adds to its measured time (the clock read inside the interval)."""
-    from antenna_testbed.orchestrator.master.calls import _timed
-
     trivial = ctypes.PyDLL(None).abs
     trivial.restype = ctypes.c_int
     arg = ctypes.c_int(1)
@@ -409,7 +409,7 @@ def where_the_time_goes(report, rows):
 def fmi_floor(master, n=20000):
     """us per fmi2GetReal of every output, per FMU, a second time at the same point: the loop's own
     read at its cheapest (the FMUs' binary calls the slave's Python code, which answers from the
-    outputs it holds; components/native/fmu_binary.c, point 6). A call of no variables would not
+    outputs it holds; components/fmu/native/fmu_binary.c, point 6). A call of no variables would not
     do: the FMUs' binary answers it alone."""
     out = {}
     for name, unit in master.units.items():
@@ -438,7 +438,7 @@ def fmi_floor(master, n=20000):
 
 def profile_components(scenario, stop, params=None, keep=None):
     """us per step of each core in the in-process loop, ``signals`` and ``step`` of each timed apart,
-    the cores stepped as ``components.loop`` steps them. Each timed call carries the timing and the
+    the cores stepped as ``components.cores.loop`` steps them. Each timed call carries the timing and the
     profiling loop's own argument passing; the same loop over cores that do nothing measures that,
     and it is taken off each figure (``"timing, per call"`` says how much). ``keep``, a list,
     receives the profiled loop (whose cores end where a ClosedLoop run ends)."""
@@ -502,8 +502,6 @@ SWEEP_COLUMNS = ["sweep", "runs", "mode", "workers", "wall_s", "runs_per_s", "ra
 
 
 def _same_metrics(a, b):
-    from antenna_testbed.orchestrator.sweeps import METRICS
-
     if [(r["index"], r["status"]) for r in a] != [(r["index"], r["status"]) for r in b]:
         return False
     x = np.array([[r["metrics"][m] for m in METRICS] for r in a], dtype=float)
@@ -514,8 +512,6 @@ def _same_metrics(a, b):
 def timed_sweep(fmus_dir, spec, out, executor, where="sweep spec", **kw):
     """(wall seconds of ``Sweep.run``, its results): the cluster's start and stop and every FMU
     load included."""
-    from antenna_testbed.orchestrator.sweeps import Sweep
-
     sweep = Sweep(spec, fmus=fmus_dir, out=out, where=where)
     t0 = time.perf_counter()
     results = sweep.run(executor, force=True, **kw)
@@ -535,8 +531,6 @@ def sweep_benchmark(fmus_dir, spec_path, workers=2, repeats=1, say=print):
     Serial and ``workers``-process runs alternate ``repeats`` times and the medians count.
     """
     import tempfile
-
-    from antenna_testbed.orchestrator.sweeps import LocalScheduler, load_spec
 
     spec = load_spec(spec_path)
     name = spec.get("name") or Path(spec_path).stem

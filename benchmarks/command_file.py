@@ -7,7 +7,7 @@
 Writes the file (just under ``command_file.MAX_BYTES``) into a temporary folder, then reads it
 in a child process of its own for each reader: ``command_file.read`` (new) and the row-by-row
 ``command_file._read_rowwise`` (old; with ``--old-rev REV``, ``read`` of
-``orchestrator/command_file.py`` as git holds it at REV, loaded from a temporary file). It
+``orchestrator/engine/command_file.py`` as git holds it at REV, loaded from a temporary file). It
 prints the wall time of the read, the child's peak resident memory (its VmHWM; the
 interpreter and numpy alone are given too) and, in a second child, the peak of the read's
 allocations (``tracemalloc``), with the ratios new/old. Every read must give the same arrays,
@@ -27,7 +27,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from antenna_testbed.orchestrator.display import plain
+from antenna_testbed.orchestrator.engine.command_file import MAX_BYTES
+from antenna_testbed.orchestrator.engine.display import plain
 
 FORMS = ("csv", "excel", "quoted", "repr", "odd")
 
@@ -122,18 +123,16 @@ def old_reader(rev, folder):
     """The reader to compare with: the row-by-row one, or git's ``read`` at ``rev`` as a file."""
     if not rev:
         return "_read_rowwise", "command_file._read_rowwise"
-    source = subprocess.run(["git", "show", f"{rev}:orchestrator/command_file.py"], capture_output=True, text=True,
+    source = subprocess.run(["git", "show", f"{rev}:orchestrator/engine/command_file.py"], capture_output=True, text=True,
                             cwd=Path(__file__).resolve().parent.parent)
     if source.returncode != 0:
-        raise SystemExit(f"git show {rev}:orchestrator/command_file.py: {source.stderr.strip()}")
+        raise SystemExit(f"git show {rev}:orchestrator/engine/command_file.py: {source.stderr.strip()}")
     path = Path(folder) / f"command_file_{rev}.py"
     path.write_text(source.stdout)
     return f"file:{path}", f"read at {rev}"
 
 
 def main(argv=None):
-    from antenna_testbed.orchestrator.command_file import MAX_BYTES
-
     ap = argparse.ArgumentParser(prog="python -m antenna_testbed.benchmarks.command_file", description=plain(__doc__),
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--forms", default="csv", help=f"comma-separated, of {', '.join(FORMS)}, or 'all' (default csv)")

@@ -6,7 +6,7 @@ Runs ``large-step`` (gauss-seidel) on ``OLD/testbed.ssp`` and ``NEW/testbed.ssp`
 turn, ``--repeats`` times each, and prints the median wall time per macro step of each
 and NEW/OLD: how a change to the FMUs moves the cost of a step, with the master, the
 machine and its load the same for both. Build OLD from the commit to compare with, e.g.
-``git worktree add /tmp/old <commit> && cd /tmp/old && python -m antenna_testbed.components.build /tmp/old-fmus``.
+``git worktree add /tmp/old <commit> && cd /tmp/old && python -m antenna_testbed.components.fmu.build /tmp/old-fmus``.
 """
 
 import argparse
@@ -15,9 +15,9 @@ import sys
 import time
 from pathlib import Path
 
-from antenna_testbed.orchestrator import scenarios
-from antenna_testbed.orchestrator.master import Master
-from antenna_testbed.orchestrator.display import plain
+from antenna_testbed.orchestrator.engine.display import plain
+from antenna_testbed.orchestrator.engine.master import Master
+from antenna_testbed.orchestrator.studies import scenarios
 
 
 def compare(old, new, repeats=7, stop=4.0):

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from antenna_testbed.orchestrator.display import plain
+from antenna_testbed.orchestrator.engine.display import plain
 
 
 def peak_of_run(fmus, stop, parquet=False):

@@ -30,8 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from antenna_testbed.components.parameters import COMPONENTS
-from antenna_testbed.orchestrator.display import plain
+from antenna_testbed.components.cores.parameters import COMPONENTS
+from antenna_testbed.orchestrator.engine.display import plain
 
 CYCLES_CHILD = r"""
 import json, sys

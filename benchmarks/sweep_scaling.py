@@ -27,9 +27,9 @@ import time
 from pathlib import Path
 
 from antenna_testbed.benchmarks.bench import machine, timed_sweep
-from antenna_testbed.orchestrator import export
-from antenna_testbed.orchestrator.errors import TestbedError, UsageError
-from antenna_testbed.orchestrator.display import plain
+from antenna_testbed.orchestrator.engine import export
+from antenna_testbed.orchestrator.engine.display import plain
+from antenna_testbed.orchestrator.engine.errors import TestbedError, UsageError
 
 COLUMNS = ["runs", "mode", "workers", "wall_s", "runs_per_s", "ratio_to_serial", "s_per_run_in_worker",
            "measurements", "other_cpu_s"]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from antenna_testbed import api
-from antenna_testbed.orchestrator.progress import Progress
+from antenna_testbed.orchestrator.engine.progress import Progress
 
 IDEAL = {"Plant.encoder_resolution": 0.0}      # a sine of 1e-6 deg is below one encoder count
 

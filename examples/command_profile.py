@@ -8,7 +8,7 @@ import argparse
 from pathlib import Path
 
 from antenna_testbed import api
-from antenna_testbed.orchestrator import plot
+from antenna_testbed.orchestrator.frontends import plot
 
 # (time s, azimuth deg): a repeated time is a step
 PROFILE = [(0.0, 0.0), (0.5, 0.0), (0.5, 2.0), (6.0, 2.0), (12.0, 2.06), (12.0, 0.0), (25.0, 0.0)]

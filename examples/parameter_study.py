@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.cores.units import DEG
 from antenna_testbed import api
 
 

@@ -1,9 +1,9 @@
-"""Co-simulation master and command line for the test-bed FMUs.
+"""The co-simulation of the test-bed FMUs and what users run it with, in three parts that
+import one way, each part only those before it (and ``components``):
 
-    system    -- the system description (SSP 1.0 package): components, connections, parameters
-    master    -- load FMUs with fmpy, order by declared dependencies, step at 5 ms
-    scenarios -- the paper's experiments as input signals
-    analysis  -- bandwidth, settling time, steady-state error: arrays in, numbers out
-    export    -- CSV with units sidecar, PNG plots
-    cli       -- the ``testbed`` command
+    engine     -- system packages, the fmpy masters, records and result files, command files
+    studies    -- the paper's experiments and the studies made of them
+    frontends  -- the ``testbed`` command, the Python API, plots, sweeps
+
+docs/ARCHITECTURE.md draws the whole house.
 """

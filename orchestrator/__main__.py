@@ -1,3 +1,3 @@
-from antenna_testbed.orchestrator.cli import main
+from antenna_testbed.orchestrator.frontends.cli import main
 
 raise SystemExit(main())

@@ -5,8 +5,8 @@ import pytest
 def fmus_dir(tmp_path_factory):
     """The six FMUs and the packages of ``testbed build`` (testbed.ssp, testbed-wind.ssp, testbed-lqg.ssp),
     built once per test session from this checkout."""
-    from antenna_testbed.components.build import MODELS, build_fmus
-    from antenna_testbed.orchestrator.system import write_packages
+    from antenna_testbed.components.fmu.build import MODELS, build_fmus
+    from antenna_testbed.orchestrator.engine.system import write_packages
 
     dest = tmp_path_factory.mktemp("fmus")
     build = build_fmus(dest, models=list(MODELS))
@@ -21,11 +21,11 @@ def ssp(fmus_dir):
 
 @pytest.fixture(scope="session")
 def wind_ssp(fmus_dir):
-    """The paper's loop in the Wind's gusts (components.wiring.WIND)."""
+    """The paper's loop in the Wind's gusts (components.cores.wiring.WIND)."""
     return fmus_dir / "testbed-wind.ssp"
 
 
 @pytest.fixture(scope="session")
 def lqg_ssp(fmus_dir):
-    """The LQG rate controller in the Wind's gusts (components.wiring.LQG_WIND)."""
+    """The LQG rate controller in the Wind's gusts (components.cores.wiring.LQG_WIND)."""
     return fmus_dir / "testbed-lqg.ssp"

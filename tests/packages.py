@@ -6,7 +6,7 @@ from pathlib import Path
 
 def tamper(ssp, dest, component, module, edit):
     """A copy of the package ``ssp`` whose ``component`` FMU carries ``module`` (a path inside its
-    package, e.g. "rate_loop.py") edited by ``edit(text) -> text``."""
+    package, e.g. "cores/rate_loop.py") edited by ``edit(text) -> text``."""
     with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(dest, "w") as out:
         for item in src.infolist():
             data = src.read(item)
@@ -18,7 +18,7 @@ def tamper(ssp, dest, component, module, edit):
                     hits = 0
                     for f in fmu.infolist():
                         body = fmu.read(f)
-                        if f.filename.endswith("/" + module) and f.filename.count("/") == 2:
+                        if f.filename.startswith("resources/") and f.filename.split("/", 2)[-1] == module:
                             edited_text = edit(body.decode())
                             assert edited_text != body.decode(), f"the edit changed nothing in {module}"
                             body = edited_text.encode()

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from antenna_testbed.orchestrator import cli, system
+from antenna_testbed.orchestrator.frontends import cli
+from antenna_testbed.orchestrator.engine import system
 
 SENTINEL = "time,PositionController.position_command\n0.0,0.0\n"
 

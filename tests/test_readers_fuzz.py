@@ -28,13 +28,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from antenna_testbed.components import parameters
-from antenna_testbed.components.parameters import ParameterError
-from antenna_testbed.orchestrator import command_file
-from antenna_testbed.orchestrator import errors
-from antenna_testbed.orchestrator import system as ssp_system
-from antenna_testbed.orchestrator.options import parse_sets
-from antenna_testbed.orchestrator.sweeps import spec as sweep_spec
+from antenna_testbed.components.cores import parameters
+from antenna_testbed.components.cores.parameters import ParameterError
+from antenna_testbed.orchestrator.engine import command_file
+from antenna_testbed.orchestrator.engine import errors
+from antenna_testbed.orchestrator.engine import system as ssp_system
+from antenna_testbed.orchestrator.engine.options import parse_sets
+from antenna_testbed.orchestrator.frontends.sweeps import spec as sweep_spec
 
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
@@ -101,8 +101,8 @@ def test_any_set_value_is_taken_or_refused_naming_it(key, raw):
 @FUZZ
 @given(raw=st.text(max_size=40), tag=st.sampled_from(["Real", "Integer", "Boolean"]))
 def test_any_ssv_value_is_read_or_refused_naming_it(raw, tag):
-    from antenna_testbed.orchestrator.errors import SystemFileError
-    from antenna_testbed.orchestrator.system import NS, _value
+    from antenna_testbed.orchestrator.engine.errors import SystemFileError
+    from antenna_testbed.orchestrator.engine.system import NS, _value
 
     el = ET.Element(f"{{{NS['ssv']}}}Parameter", {"name": "k_rate"})
     ET.SubElement(el, f"{{{NS['ssv']}}}{tag}", {"value": raw})
@@ -541,7 +541,7 @@ COMMANDS = st.sampled_from([["--scenario", "small-step", "--stop-time", "0.5"],
 @SPEC_FUZZ
 @given(command=COMMANDS, options=OPTIONS)
 def test_any_sweep_options_are_taken_or_refused(command, options):
-    from antenna_testbed.orchestrator.cli import build_parser
+    from antenna_testbed.orchestrator.frontends.cli import build_parser
 
     argv = ["sweep", *command, *(f"{option}={text}" for option, text in options)]
     try:
@@ -636,7 +636,7 @@ def test_a_sweep_spec_integer_past_floats_range_is_refused(what, change):
 
 @pytest.mark.parametrize("option", ["--samples=" + "1" * 400, "--grid=RateLoop.k_rp=1:2:" + "1" * 400])
 def test_a_sweep_option_past_floats_range_is_refused(option):
-    from antenna_testbed.orchestrator.cli import build_parser
+    from antenna_testbed.orchestrator.frontends.cli import build_parser
 
     args = build_parser().parse_args(["sweep", "--scenario", "small-step", "--random", "RateLoop.k_rate=1:2",
                                       "--samples=2", option])
@@ -646,7 +646,7 @@ def test_a_sweep_option_past_floats_range_is_refused(option):
 
 def test_a_seed_of_400_digits_is_a_seed():
     """NumPy's generator takes a seed of any size: the same seed draws the same values."""
-    from antenna_testbed.orchestrator.cli import build_parser
+    from antenna_testbed.orchestrator.frontends.cli import build_parser
 
     def drawn(seed):
         args = build_parser().parse_args(["sweep", "--scenario", "small-step", "--random", "RateLoop.k_rate=1:2",

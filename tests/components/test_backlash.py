@@ -1,12 +1,12 @@
-"""components.backlash: the countertorque of Section II.E, Eqs. (5)-(10)."""
+"""components.cores.backlash: the countertorque of Section II.E, Eqs. (5)-(10)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from antenna_testbed.components.backlash import Backlash, countertorque_share, filter_coefficients, motor_loads
-from antenna_testbed.components.parameters import defaults
+from antenna_testbed.components.cores.backlash import Backlash, countertorque_share, filter_coefficients, motor_loads
+from antenna_testbed.components.cores.parameters import defaults
 
 TH1, TH2, DTAU = 5.0, 10.0, 2.5        # percent: the table's theta_1, theta_2, 2 dT / 2
 DELTA = DTAU / (TH2 - TH1)             # Eq. (8)

@@ -6,11 +6,11 @@ import random
 
 import pytest
 
-from antenna_testbed.components.loop import ClosedLoop
-from antenna_testbed.components.parameters import defaults
-from antenna_testbed.components.plant import OUTPUTS, Plant
-from antenna_testbed.components.position import PositionController
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.cores.loop import ClosedLoop
+from antenna_testbed.components.cores.parameters import defaults
+from antenna_testbed.components.cores.plant import OUTPUTS, Plant
+from antenna_testbed.components.cores.position import PositionController
+from antenna_testbed.components.cores.units import DEG
 
 
 @pytest.mark.parametrize("params", [{}, {"substeps": 7}, {"backlash": 0.0}, {"friction_viscous": 20.0, "encoder_resolution": 0.0}])

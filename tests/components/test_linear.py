@@ -1,4 +1,4 @@
-"""The linear model of components.linear against the nonlinear sampled loop of components.loop.
+"""The linear model of components.design.linear against the nonlinear sampled loop of components.cores.loop.
 
 Small sines (well inside every limiter, meshes preloaded) through ClosedLoop with an ideal
 encoder; the complex gain is a least-squares sin/cos fit over the second half of the record
@@ -10,11 +10,11 @@ import math
 import numpy as np
 import pytest
 
-from antenna_testbed.components import linear
-from antenna_testbed.components.loop import ClosedLoop
-from antenna_testbed.components.parameters import FEEDFORWARD_FILTER_16HZ, JACOBI_STABLE, SAMPLE_TIME, TABLE3, defaults
-from antenna_testbed.components.plant import N_STATE, TA, TM1, TM2, Plant
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.design import linear
+from antenna_testbed.components.cores.loop import ClosedLoop
+from antenna_testbed.components.cores.parameters import FEEDFORWARD_FILTER_16HZ, JACOBI_STABLE, SAMPLE_TIME, TABLE3, defaults
+from antenna_testbed.components.cores.plant import N_STATE, TA, TM1, TM2, Plant
+from antenna_testbed.components.cores.units import DEG
 
 DT = SAMPLE_TIME
 IDEAL_ENCODER = {"Plant": {"encoder_resolution": 0.0}}
@@ -126,8 +126,8 @@ def test_bandwidth_is_nan_when_never_3_db_down():
 
 # ---------------------------------------------------------------- Jacobi coupling
 def jacobi_run(params, commands, rate_input=False):
-    """The cores coupled as orchestrator/master.py's Jacobi master couples the FMUs, wired as
-    components.wiring wires them.
+    """The cores coupled as orchestrator/engine/master.py's Jacobi master couples the FMUs, wired as
+    components.cores.wiring wires them.
 
     At each sample every output is read with the inputs still held from the previous
     sample (and the states already advanced), then all inputs are set, then all step.

@@ -1,7 +1,7 @@
-"""The LQG rate controller (components.lqg, components.lqg_design): design, loops, gusts, limits.
+"""The LQG rate controller (components.cores.lqg, components.design.lqg_design): design, loops, gusts, limits.
 
-The closed loops run in plain Python (components.loop.ClosedLoop on the wiring variants of
-components.wiring), the linear ones on the full 10-state plant (components.lqg_design)."""
+The closed loops run in plain Python (components.cores.loop.ClosedLoop on the wiring variants of
+components.cores.wiring), the linear ones on the full 10-state plant (components.design.lqg_design)."""
 
 import dataclasses
 import math
@@ -9,13 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from antenna_testbed.components import lqg_design as D, linear
-from antenna_testbed.components.loop import ClosedLoop
-from antenna_testbed.components.lqg import DesignError, LQGRateLoop
-from antenna_testbed.components.parameters import SAMPLE_TIME, check, defaults, table
-from antenna_testbed.components.rate_loop import RateLoop
-from antenna_testbed.components.units import DEG
-from antenna_testbed.components.wiring import CORES, LQG_RATE_LOOP, LQG_WIND, WIND
+from antenna_testbed.components.design import lqg_design as D, linear
+from antenna_testbed.components.cores.lqg import DesignError, LQGRateLoop
+from antenna_testbed.components.cores.parameters import SAMPLE_TIME, check, defaults, table
+from antenna_testbed.components.cores.rate_loop import RateLoop
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.components.cores.wiring import CORES, LQG_RATE_LOOP, LQG_WIND, WIND
 
 IDEAL = {"Plant": {"encoder_resolution": 0.0}}
 NO_FF = {"PositionController": {"k_ff": 0.0}}
@@ -65,7 +64,7 @@ def test_the_lqr_gain_is_the_papers_proportional_gain():
 
 
 def test_the_design_plant_is_the_linear_models():
-    """lqg_design.plant_model is components.linear.plant_discrete with the disturbance column added,
+    """lqg_design.plant_model is components.design.linear.plant_discrete with the disturbance column added,
     which is the plant's own exact step for a disturbance torque."""
     phi, g_u, g_d, rows = D.plant_model()
     phi_l, gamma_l, c_rate = linear.plant_discrete()
@@ -76,8 +75,8 @@ def test_the_design_plant_is_the_linear_models():
     # meshes preloaded by the countertorque (the linear model's contact mode)
     import copy
 
-    from antenna_testbed.components.backlash import Backlash
-    from antenna_testbed.components.plant import Plant, TA, WA
+    from antenna_testbed.components.cores.backlash import Backlash
+    from antenna_testbed.components.cores.plant import Plant, TA, WA
     plant = Plant(encoder_resolution=0.0)
     t1, t2 = Backlash().output(0.0)
     for _ in range(200):
@@ -133,7 +132,7 @@ def test_the_design_parameters_are_documented():
 
 # ------------------------------------------------------------------ the linear loops on the full plant
 def test_the_loop_assembly_is_the_linear_models(loops):
-    """With the proportional controller, lqg_design's loops are components.linear's, to 1e-9."""
+    """With the proportional controller, lqg_design's loops are components.design.linear's, to 1e-9."""
     f = [0.3, 3.0, 30.0, 90.0]
     p = loops["proportional"]
     for mine, theirs in ((D.siso(p["rate"]), linear.rate_loop_ss()),
@@ -202,7 +201,7 @@ def fitted_gain(amplitude, y, f_hz):
 def test_the_core_in_the_loop_is_the_linear_design(loops, f_hz):
     """A small rate sine through ClosedLoop with the LQG core equals lqg_design's rate loop."""
     amp = 1e-4                                                      # deg/s
-    loop = ClosedLoop(IDEAL, wiring=LQG_RATE_LOOP)
+    loop = D.closed_loop(IDEAL, wiring=LQG_RATE_LOOP)
     u = amp * np.sin(2 * math.pi * f_hz * SAMPLE_TIME * np.arange(600))
     y = [o["antenna_rate"] / DEG for o in loop.run(u)]
     model = linear.freq_response(D.siso(loops["lqg"]["rate"]), [f_hz])[0]
@@ -219,7 +218,7 @@ def test_a_rate_command_is_followed_exactly_under_a_steady_wind():
     rates = {}
     for name, wiring in (("lqg", LQG_WIND), ("proportional", WIND)):
         open_loop = wiring.opened(next(k for k in wiring.links if k.input == "rate_command"))
-        out = ClosedLoop(dict(steady, **IDEAL), wiring=open_loop).run([command] * 400)
+        out = D.closed_loop(dict(steady, **IDEAL), wiring=open_loop).run([command] * 400)
         rates[name] = out[-1]["motor_rate"] / DEG                   # the rate the loop measures
     assert rates["lqg"] == pytest.approx(command, rel=1e-9)
     assert abs(rates["proportional"] / command - 1) > 0.1           # the torque pushes it 24 % faster
@@ -240,7 +239,7 @@ class Recording(LQGRateLoop):
 
 def recording_loop(params):
     wiring = dataclasses.replace(LQG_WIND, cores=dict(CORES, LQGRateLoop=Recording))
-    return ClosedLoop(params, wiring=wiring)
+    return D.closed_loop(params, wiring=wiring)
 
 
 def test_the_estimator_converges_to_the_wind_torque():
@@ -263,7 +262,7 @@ def test_the_estimator_converges_to_the_wind_torque():
 def rms_servo_error(wiring, wind, seconds=30.0, skip=10.0):
     """RMS and peak of command - antenna position (rad), command 0, after ``skip`` s."""
     n = int(round(seconds / SAMPLE_TIME))
-    out = ClosedLoop({"Wind": wind}, wiring=wiring).run([0.0] * n)
+    out = D.closed_loop({"Wind": wind}, wiring=wiring).run([0.0] * n)
     e = np.array([-o["antenna_position"] for o in out])[int(round(skip / SAMPLE_TIME)):]
     return math.sqrt(np.mean(e ** 2)), np.max(np.abs(e)), max(abs(o["torque_command"]) for o in out)
 
@@ -285,7 +284,7 @@ def test_the_torque_limit_holds_and_the_estimator_does_not_wind_up():
     within T_max; after it, the loop comes back at once (the estimator was told the limited torque)."""
     loop = recording_loop(IDEAL)
     wiring = loop.wiring.opened(next(k for k in loop.wiring.links if k.input == "rate_command"))
-    loop = ClosedLoop(dict(IDEAL, Wind={"mean_speed": 0.0}),
+    loop = D.closed_loop(dict(IDEAL, Wind={"mean_speed": 0.0}),
                       wiring=dataclasses.replace(wiring, cores=dict(CORES, LQGRateLoop=Recording)))
     limit, t_max = defaults("LQGRateLoop")["torque_limit"], defaults("Plant")["T_max"]
     out = loop.run([400.0] * 60 + [0.0] * 200)                      # deg/s: 6.98 rad/s wants ~12 N m
@@ -301,7 +300,7 @@ def test_the_torque_limit_holds_and_the_estimator_does_not_wind_up():
 
 
 def test_the_core_limits_its_output_and_keeps_its_state_out_of_outputs():
-    core = LQGRateLoop(torque_limit=0.5)
+    core = LQGRateLoop(D.design(), torque_limit=0.5)
     assert core.output(100.0, 0.0) == 0.5 and core.output(-100.0, 0.0) == -0.5
     before = list(core.x_bar)
     core.signals(0.3, 0.1)
@@ -309,9 +308,17 @@ def test_the_core_limits_its_output_and_keeps_its_state_out_of_outputs():
     assert core.x_bar == before                                     # outputs change nothing
     core.advance(0.3, 0.1)
     assert core.x_bar != before
-    twin = LQGRateLoop(torque_limit=0.5)
+    twin = LQGRateLoop(D.design(), torque_limit=0.5)
     twin.signals(0.3, 0.2)                                          # another sample's inputs: not reused
     twin.advance(0.3, 0.1)
     assert twin.x_bar == core.x_bar
     core.reset()
     assert core.x_bar == before
+
+
+def test_the_checkouts_core_carries_no_design_and_says_where_one_comes_from():
+    """The run-time core never imports the design code (NumPy, SciPy): in the checkout it is given
+    a design; only an FMU's build writes one into its copy (cores/_design.py)."""
+    with pytest.raises(DesignError, match=r"carries no LQG design .* LQGRateLoop\(components\.design\.lqg_design"):
+        LQGRateLoop()
+    assert LQGRateLoop(D.design()).N == D.design()["N"]

@@ -1,4 +1,4 @@
-"""components.parameters: the one table of numbers, and its checks."""
+"""components.cores.parameters: the one table of numbers, and its checks."""
 
 import re
 from pathlib import Path
@@ -7,9 +7,9 @@ import math
 
 import pytest
 
-from antenna_testbed.components import parameters as P
-from antenna_testbed.components.parameters import ParameterError, check, defaults, table
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.cores import parameters as P
+from antenna_testbed.components.cores.parameters import ParameterError, check, defaults, table
+from antenna_testbed.components.cores.units import DEG
 
 
 # ------------------------------------------------------------------ values from the paper
@@ -205,4 +205,4 @@ def test_markdown_rows_have_seven_cells():
 
 def test_committed_parameter_table_is_up_to_date():
     committed = (Path(__file__).resolve().parents[2] / "docs" / "PARAMETERS.md").read_text()
-    assert P.markdown() in committed, "regenerate: python -m antenna_testbed.components.parameters --markdown > docs/PARAMETERS.md"
+    assert P.markdown() in committed, "regenerate: python -m antenna_testbed.components.cores.parameters --markdown > docs/PARAMETERS.md"

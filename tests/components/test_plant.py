@@ -1,4 +1,4 @@
-"""components.plant: amplifier, two motors (Eqs. 1-3), gears with backlash, antenna, encoder."""
+"""components.cores.plant: amplifier, two motors (Eqs. 1-3), gears with backlash, antenna, encoder."""
 
 import copy
 import math
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from antenna_testbed.components.backlash import Backlash
-from antenna_testbed.components.parameters import defaults
-from antenna_testbed.components.plant import I1, I2, N_STATE, TA, TM1, TM2, WA, WM1, WM2, Plant, quantize
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.cores.backlash import Backlash
+from antenna_testbed.components.cores.parameters import defaults
+from antenna_testbed.components.cores.plant import I1, I2, N_STATE, TA, TM1, TM2, WA, WM1, WM2, Plant, quantize
+from antenna_testbed.components.cores.units import DEG
 
 P = defaults("Plant")
 N_G = P["N_g"]                                            # Table 2: 280
@@ -47,7 +47,7 @@ def test_at_rest_with_zero_torque_stays_at_rest():
 
 def test_countertorque_closes_the_backlash_in_opposition_and_holds_the_antenna():
     # Section II.E: the countertorque between the drives eliminates the backlash; motor 1
-    # gets T/2 - dT and motor 2 T/2 + dT (components.backlash), here at T = 0
+    # gets T/2 - dT and motor 2 T/2 + dT (components.cores.backlash), here at T = 0
     t1, t2 = Backlash(mode=1).output(0.0)
     assert (t1, t2) == pytest.approx((-D_T, D_T))
     plant = Plant()
@@ -147,7 +147,7 @@ def test_exact_step_equals_many_small_steps_in_contact():
 
 
 def test_zoh_matches_scipy_expm():
-    # components._linalg.zoh against scipy.linalg.expm of the block matrix [[A, B], [0, 0]] h,
+    # components.cores._linalg.zoh against scipy.linalg.expm of the block matrix [[A, B], [0, 0]] h,
     # in coordinates where motor angles and rates are antenna-referred (well scaled)
     plant = Plant()
     for mode in ((-1, 1), (1, 1), (0, 0), (0, -1)):
@@ -177,7 +177,7 @@ def test_a_rigid_rotation_of_the_drive_train_stays_put(mode):
 
 
 def test_balancing_is_an_exact_similarity():
-    from antenna_testbed.components._linalg import balance
+    from antenna_testbed.components.cores._linalg import balance
 
     a = [[1.0, 3e9, 0.0], [2e-7, -5.0, 1e4], [0.0, 7e-3, 2.0]]
     b, d = balance(a)

@@ -1,13 +1,13 @@
-"""components.position: the CPP (Section II.D, Eq. 4) and the PI position controller (Section II.C)."""
+"""components.cores.position: the CPP (Section II.D, Eq. 4) and the PI position controller (Section II.C)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from antenna_testbed.components.parameters import SAMPLE_TIME, defaults
-from antenna_testbed.components.position import CommandPreprocessor, PositionController, cpp_gain
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.cores.parameters import SAMPLE_TIME, defaults
+from antenna_testbed.components.cores.position import CommandPreprocessor, PositionController, cpp_gain
+from antenna_testbed.components.cores.units import DEG
 
 DT = SAMPLE_TIME
 P = defaults("PositionController")

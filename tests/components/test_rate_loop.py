@@ -1,9 +1,9 @@
-"""components.rate_loop: the proportional digital rate controller (Section II.A.3, Fig. 4)."""
+"""components.cores.rate_loop: the proportional digital rate controller (Section II.A.3, Fig. 4)."""
 
 import pytest
 
-from antenna_testbed.components.parameters import defaults
-from antenna_testbed.components.rate_loop import RateLoop
+from antenna_testbed.components.cores.parameters import defaults
+from antenna_testbed.components.cores.rate_loop import RateLoop
 
 
 def test_the_measured_rate_goes_through_k_rp_and_the_command_through_k_rc():

@@ -1,4 +1,4 @@
-"""components.wind: the Davenport gusts and their torque, sample by sample, the same in every Python."""
+"""components.cores.wind: the Davenport gusts and their torque, sample by sample, the same in every Python."""
 
 import json
 import math
@@ -11,9 +11,9 @@ import pytest
 from scipy import integrate
 from scipy.signal import welch
 
-from antenna_testbed.components import wind as W
-from antenna_testbed.components.parameters import ParameterError, SAMPLE_TIME, check, defaults, table
-from antenna_testbed.components.wind import Wind, band_variance, davenport
+from antenna_testbed.components.cores import wind as W
+from antenna_testbed.components.cores.parameters import ParameterError, SAMPLE_TIME, check, defaults, table
+from antenna_testbed.components.cores.wind import Wind, band_variance, davenport
 
 ROOT = Path(__file__).resolve().parents[2]
 FS = 1.0 / SAMPLE_TIME
@@ -184,7 +184,7 @@ def pythons():
     return found
 
 
-SAMPLES = "import json, sys; sys.path.insert(0, sys.argv[1]); from components.wind import Wind; " \
+SAMPLES = "import json, sys; sys.path.insert(0, sys.argv[1]); from components.cores.wind import Wind; " \
           "t, w = Wind(seed=9, mean_speed=12.0).run(3000); print(json.dumps([x.hex() for x in t + w]))"
 
 

@@ -1,11 +1,12 @@
-"""The loop declared once (components.wiring) and what reads it."""
+"""The loop declared once (components.cores.wiring) and what reads it."""
 
 import pytest
 
-from antenna_testbed.components import linear
-from antenna_testbed.components.loop import ClosedLoop
-from antenna_testbed.components.wiring import RATE_LOOP, RATE_OPEN, TESTBED, Link, Wiring, WiringError
-from antenna_testbed.orchestrator import scenarios, system
+from antenna_testbed.components.design import linear
+from antenna_testbed.components.cores.loop import ClosedLoop
+from antenna_testbed.components.cores.wiring import RATE_LOOP, RATE_OPEN, TESTBED, Link, Wiring, WiringError
+from antenna_testbed.orchestrator.studies import scenarios
+from antenna_testbed.orchestrator.engine import system
 
 
 def test_the_testbed_wiring_is_the_papers_loop():
@@ -56,7 +57,7 @@ def test_the_linear_model_reads_its_structure_from_the_wiring(monkeypatch):
         Link("Plant", "antenna_rate", k.target, k.input) if k.input == "rate_feedback" else k for k in TESTBED.links),
         TESTBED.command).check()
     monkeypatch.setattr(linear, "TESTBED", other)
-    with pytest.raises(linear.LinearModelError, match=r"rate feedback is 'antenna_rate' in components.wiring, "
+    with pytest.raises(linear.LinearModelError, match=r"rate feedback is 'antenna_rate' in components.cores.wiring, "
                                                      r"the matrices assume 'motor_rate'"):
         linear._structure()
 

@@ -1,6 +1,6 @@
 /*
  * A fake CPython DLL, for checking from the outside how the FMUs' Windows binary
- * (components/native/fmu_binary.c) looks for a Python: no real Windows CPython can be had
+ * (components/fmu/native/fmu_binary.c) looks for a Python: no real Windows CPython can be had
  * where the tests run, so this stands in for one. Put where the binary looks (a folder of
  * the PATH, a PEP 514 registry InstallPath, TESTBED_PYTHON) under the name python3N.dll, it
  * shows which of those places the binary really walks and what it does with what it loads.

@@ -1,7 +1,7 @@
 """The FMUs' binaries are the same bytes whatever machine builds them (docs/INTEROP.md, "How the
 binaries are built"), and every FMU carries one for each platform.
 
-Two builds of components/native/fmu_binary.c from copies in different folders, each with a
+Two builds of components/fmu/native/fmu_binary.c from copies in different folders, each with a
 cache of its own (so that neither reuses the other's output), give identical files: no path,
 time or machine detail enters the binaries. The built FMUs carry exactly those files.
 """
@@ -14,12 +14,12 @@ import zipfile
 
 import pytest
 
-from antenna_testbed.components import build
-from antenna_testbed.components.build import DEFAULT_MODELS, MODELS, TARGETS
+from antenna_testbed.components.fmu import build
+from antenna_testbed.components.fmu.build import DEFAULT_MODELS, MODELS, TARGETS
 
 
 def compile_copy(folder, cache):
-    """components/native/fmu_binary.c copied into ``folder`` and built there with build.TARGETS."""
+    """components/fmu/native/fmu_binary.c copied into ``folder`` and built there with build.TARGETS."""
     folder.mkdir(parents=True)
     source = folder / "fmu_binary.c"
     shutil.copy(build.NATIVE_SOURCE, source)

@@ -9,11 +9,11 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from antenna_testbed.components import lqg_design
-from antenna_testbed.components.build import build_fmus
-from antenna_testbed.components.lqg import LQGRateLoop
-from antenna_testbed.components.parameters import defaults, table
-from antenna_testbed.components.wind import Wind
+from antenna_testbed.components.design import lqg_design
+from antenna_testbed.components.fmu.build import build_fmus
+from antenna_testbed.components.cores.lqg import LQGRateLoop
+from antenna_testbed.components.cores.parameters import defaults, table
+from antenna_testbed.components.cores.wind import Wind
 from tests.fmus.test_runtime import Driven
 from tests.fmus.test_sealed import run_host
 
@@ -55,7 +55,7 @@ def test_the_dependencies_are_declared_as_the_cores_compute_them(lqg_fmus, model
 def test_the_lqg_fmu_carries_the_design_the_build_computed(lqg_fmus):
     with zipfile.ZipFile(lqg_fmus["LQGRateLoop"]) as z:
         package = z.read("resources/slavemodule.txt").decode().strip()[:-len("_fmu")]
-        text = z.read(f"resources/{package}/_design.py").decode()
+        text = z.read(f"resources/{package}/cores/_design.py").decode()
         names = z.namelist()
     namespace = {}
     exec(text, namespace)
@@ -74,7 +74,7 @@ def test_another_design_is_another_fmu(lqg_fmus, tmp_path):
 def test_the_lqg_fmu_equals_its_core_sample_by_sample(lqg_fmus):
     rng = random.Random(5)
     fmu = Driven(lqg_fmus["LQGRateLoop"])
-    core = LQGRateLoop()
+    core = LQGRateLoop(lqg_design.design())
     for k in range(400):
         r, y = rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02)
         fmu.set(rate_command=r, rate_feedback=y)
@@ -192,7 +192,7 @@ def test_both_fmus_run_in_a_host_that_has_only_fmpy(lqg_fmus, host_python, tmp_p
         expected.append(list(wind.output_values()))
         wind.advance()
     assert out["Wind"] == expected
-    core = LQGRateLoop()
+    core = LQGRateLoop(lqg_design.design())
     expected = []
     for _ in range(101):
         u, _, d = core.signals(0.01, 0.004)

@@ -7,8 +7,8 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from antenna_testbed.components.build import MODELS
-from antenna_testbed.components.wiring import CORES
+from antenna_testbed.components.fmu.build import MODELS
+from antenna_testbed.components.cores.wiring import CORES
 
 ALL = tuple(MODELS)
 """The six FMUs testbed build builds: the default system's four, LQGRateLoop and Wind (issue 12)."""
@@ -58,7 +58,7 @@ def test_outputs_declare_exactly_the_inputs_they_depend_on(fmus_dir, name):
 
 @pytest.mark.parametrize("name", ALL)
 def test_the_fmus_ports_are_their_cores_ports_in_order(fmus_dir, name):
-    """components.wiring links the cores' declared ports: the FMU has the same ones, in the same
+    """components.cores.wiring links the cores' declared ports: the FMU has the same ones, in the same
     order, and an output feeds through exactly when the core says it does."""
     md = read_model_description(str(fmus_dir / f"{name}.fmu"))
     core = CORES[name]

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from antenna_testbed.components.build import MODELS, zig
+from antenna_testbed.components.fmu.build import MODELS, zig
 
 HERE = Path(__file__).parent
 

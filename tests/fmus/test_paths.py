@@ -17,7 +17,7 @@ from urllib.parse import quote
 
 import pytest
 
-from antenna_testbed.components.build import DEFAULT_MODELS, zig
+from antenna_testbed.components.fmu.build import DEFAULT_MODELS, zig
 
 HERE = Path(__file__).parent
 ODD = "a é %41 %# x"

@@ -14,8 +14,8 @@ from fmpy.fmi1 import calloc, free
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                        fmi2CallbackLoggerTYPE)
 
-from antenna_testbed.components import backlash, plant, position, rate_loop
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.cores import backlash, plant, position, rate_loop
+from antenna_testbed.components.cores.units import DEG
 
 H = 0.005
 

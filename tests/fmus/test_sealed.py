@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from antenna_testbed.components.build import build_fmus
-from antenna_testbed.components.parameters import COMPONENTS, defaults
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator.master import Master, MasterError
+from antenna_testbed.components.fmu.build import build_fmus
+from antenna_testbed.components.cores.parameters import COMPONENTS, defaults
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.engine.master import Master, MasterError
 from tests.packages import tamper
 
 HERE = Path(__file__).resolve().parent
@@ -75,7 +75,7 @@ def small_step(ssp, **kw):
 def test_the_orchestrator_runs_the_code_inside_the_fmus_not_the_checkout(ssp, tmp_path):
     """A change to the model code inside an FMU changes the run, although this process has the
     checkout's components imported."""
-    doubled = tamper(ssp, tmp_path / "doubled.ssp", "RateLoop", "rate_loop.py",
+    doubled = tamper(ssp, tmp_path / "doubled.ssp", "RateLoop", "cores/rate_loop.py",
                      lambda t: t.replace("return self.command_gain * rate_command",
                                          "return 0.5 * self.command_gain * rate_command"))
     a, b = small_step(ssp), small_step(doubled)
@@ -85,7 +85,7 @@ def test_the_orchestrator_runs_the_code_inside_the_fmus_not_the_checkout(ssp, tm
 
 
 def test_a_broken_fmu_fails_naming_the_fmu_and_the_cause(ssp, tmp_path):
-    broken = tamper(ssp, tmp_path / "broken.ssp", "Backlash", "backlash.py", lambda t: t + "\nimport no_such_module\n")
+    broken = tamper(ssp, tmp_path / "broken.ssp", "Backlash", "cores/backlash.py", lambda t: t + "\nimport no_such_module\n")
     with pytest.raises(MasterError) as err:
         small_step(broken)
     msg = str(err.value)
@@ -94,7 +94,7 @@ def test_a_broken_fmu_fails_naming_the_fmu_and_the_cause(ssp, tmp_path):
 
 
 def test_an_exception_inside_a_step_is_an_error_with_its_reason_not_a_crash(ssp, tmp_path):
-    failing = tamper(ssp, tmp_path / "failing.ssp", "RateLoop", "rate_loop.py",
+    failing = tamper(ssp, tmp_path / "failing.ssp", "RateLoop", "cores/rate_loop.py",
                      lambda t: t.replace('        """Nothing to remember: a proportional controller."""',
                                          '        raise ZeroDivisionError("deliberately")'))
     with pytest.raises(MasterError) as err:
@@ -181,10 +181,11 @@ def test_every_python_on_the_machine_gives_the_same_bits(fmus_dir, name, inputs,
 
 
 def test_a_run_from_fmus_of_other_code_than_the_checkout_says_so(ssp, tmp_path, capsys):
-    from antenna_testbed.orchestrator import cli, system
+    from antenna_testbed.orchestrator.frontends import cli
+    from antenna_testbed.orchestrator.engine import system
 
     (tmp_path / "fmus").mkdir()
-    tamper(ssp, tmp_path / "fmus" / "testbed.ssp", "Backlash", "backlash.py", lambda t: t + "\n# edited\n")
+    tamper(ssp, tmp_path / "fmus" / "testbed.ssp", "Backlash", "cores/backlash.py", lambda t: t + "\n# edited\n")
     argv = ["--fmus", str(tmp_path / "fmus"), "run", "small-step", "--stop-time", "0.1", "--out", str(tmp_path / "r"),
             "--quiet"]
     assert cli.main(argv) == 0

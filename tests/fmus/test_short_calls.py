@@ -1,5 +1,5 @@
 """The FMUs' binary calls the slave's Python code itself for the stepping loop's three calls
-(components/native/fmu_binary.c, point 6) and takes every other call the usual way, through its
+(components/fmu/native/fmu_binary.c, point 6) and takes every other call the usual way, through its
 bridge to the slave's FMI methods.
 
 The FMU runs in this process (fmpy loads it here), so its package can be watched: a call the
@@ -20,7 +20,7 @@ def rate_loop(fmus_dir):
     with zipfile.ZipFile(fmus_dir / "RateLoop.fmu") as z:
         entry = z.read("resources/slavemodule.txt").decode().strip()
     package = entry[:-len("_fmu")]
-    cls = getattr(sys.modules[f"{package}.slaves.rate_loop_fmu"], "RateLoop")
+    cls = getattr(sys.modules[f"{package}.fmu.slaves.rate_loop_fmu"], "RateLoop")
     calls = []
     originals = {}
     for name in ("get_real", "set_real", "do_step"):

@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from antenna_testbed.components.slaves.backlash_fmu import Backlash
-from antenna_testbed.components.slaves.plant_fmu import Plant
-from antenna_testbed.components.slaves.position_fmu import PositionController
-from antenna_testbed.components.slaves.rate_loop_fmu import RateLoop
+from antenna_testbed.components.fmu.slaves.backlash_fmu import Backlash
+from antenna_testbed.components.fmu.slaves.plant_fmu import Plant
+from antenna_testbed.components.fmu.slaves.position_fmu import PositionController
+from antenna_testbed.components.fmu.slaves.rate_loop_fmu import RateLoop
 
 H = 0.005
 

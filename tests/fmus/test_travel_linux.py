@@ -1,7 +1,7 @@
 """The FMUs' Linux binary travels: it needs nothing newer than glibc 2.17 and runs the same
 bits on any CPython 3.9 or newer it finds on the machine it is taken to.
 
-components/build.py cross-builds components/native/fmu_binary.c for glibc 2.17 so that one
+components/fmu/build.py cross-builds components/fmu/native/fmu_binary.c for glibc 2.17 so that one
 binary serves old and new Linux systems, and the binary looks for a Python in the order its
 header comment gives (TESTBED_PYTHON, the build's libpython named in resources/python.txt,
 each python3 on the PATH with the libpython beside it, the loader's search path). These
@@ -36,13 +36,13 @@ from pathlib import Path
 
 import pytest
 
-from antenna_testbed.components.build import DEFAULT_MODELS, zig
+from antenna_testbed.components.fmu.build import DEFAULT_MODELS, zig
 from tests.fmus.machines import CACHE, locked
 
 HERE = Path(__file__).parent
 HOST_SOURCE = HERE / "fmi_host.c"
 HOST_TARGET = "x86_64-linux-gnu.2.17"
-"""The same target as the FMUs' Linux binary (components.build.TARGETS["linux64"])."""
+"""The same target as the FMUs' Linux binary (components.fmu.build.TARGETS["linux64"])."""
 
 STEPS = 400
 """Steps of 5 ms (2 s) in every comparison run: long enough for the Plant's backlash to

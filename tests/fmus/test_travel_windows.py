@@ -1,6 +1,6 @@
 """The FMUs' Windows binary (binaries/win64/<model>.dll), checked on this Linux machine.
 
-components/build.py cross-builds components/native/fmu_binary.c for Windows x86-64, but the
+components/fmu/build.py cross-builds components/fmu/native/fmu_binary.c for Windows x86-64, but the
 suite otherwise runs only the Linux binary: a DLL that does not load, exports the wrong
 names, or whose Windows-only code (#ifdef _WIN32) crashes would travel unnoticed to the first
 Windows user. Two checks:
@@ -44,7 +44,7 @@ from pathlib import Path
 
 import pytest
 
-from antenna_testbed.components.build import DEFAULT_MODELS, MODELS, TARGETS, zig
+from antenna_testbed.components.fmu.build import DEFAULT_MODELS, MODELS, TARGETS, zig
 from tests.fmus.machines import CACHE, locked
 
 HERE = Path(__file__).parent

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from antenna_testbed.components.parameters import JACOBI_STABLE, SAMPLE_TIME, by_component
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator import scenarios
-from antenna_testbed.orchestrator.master import Master
+from antenna_testbed.components.cores.parameters import JACOBI_STABLE, SAMPLE_TIME, by_component
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.studies import scenarios
+from antenna_testbed.orchestrator.engine.master import Master
 
 H = SAMPLE_TIME
 POSITIONS = ("encoder_position", "antenna_position")
@@ -31,7 +31,7 @@ TOL_DEG = 1e-9
 
 
 def jacobi_stable():
-    """components.parameters.JACOBI_STABLE as {component: {name: value}}."""
+    """components.cores.parameters.JACOBI_STABLE as {component: {name: value}}."""
     return by_component(JACOBI_STABLE)
 
 

@@ -3,19 +3,19 @@
 import numpy as np
 import pytest
 
-from antenna_testbed.components import linear
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.design import linear
+from antenna_testbed.components.cores.units import DEG
 from interop_helpers import jacobi_stable
-from antenna_testbed.orchestrator import analysis, coupling, scenarios
-from antenna_testbed.orchestrator.master import DivergenceError, Master
+from antenna_testbed.orchestrator.studies import analysis, coupling, scenarios
+from antenna_testbed.orchestrator.engine.master import DivergenceError, Master
 
 IDEAL = {"Plant": {"encoder_resolution": 0.0}}
 
 
 def test_the_fmus_under_jacobi_lose_stability_where_the_linear_jacobi_model_does(ssp):
     """The stability limit of the rate gain under Jacobi coupling, co-simulated (the oscillation
-    grows or not: orchestrator.coupling) against the independent linear model with one sample of
-    delay per feedthrough FMU (components.linear): the two agree to half a per cent, in the rate
+    grows or not: orchestrator.studies.coupling) against the independent linear model with one sample of
+    delay per feedthrough FMU (components.design.linear): the two agree to half a per cent, in the rate
     loop alone and in the whole position loop."""
     for loop in ("rate", "position"):
         limit = linear.jacobi_stability_limit(IDEAL, loop=loop)
@@ -42,7 +42,7 @@ def linear_step(ss, n, size):
 
 
 def test_under_jacobi_the_rate_step_overshoots_as_the_linear_jacobi_model_predicts(ssp):
-    """The co-simulated Jacobi rate loop against an independent model of it (components.linear: two
+    """The co-simulated Jacobi rate loop against an independent model of it (components.design.linear: two
     samples of delay in the loop): the same overshoot, where the dependency-ordered master has none."""
     s = scenarios.Scenario("rate", "", 0.5, scenarios.RATE_INPUT, lambda t: np.full_like(t, 0.01 * DEG),
                            disconnect=(scenarios.RATE_OPEN,), step=0.01 * DEG)

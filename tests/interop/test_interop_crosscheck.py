@@ -9,12 +9,13 @@ from fmpy import simulate_fmu
 from fmpy.cross_check.validate_vendor_repo import validate_test_fmu
 from fmpy.util import read_csv, read_ref_opt_file
 
-from antenna_testbed.components.parameters import COMPONENTS
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator import cli, scenarios
-from antenna_testbed.orchestrator.crosscheck import PLATFORM, TOOL
-from antenna_testbed.orchestrator.export import VERSION
-from antenna_testbed.orchestrator.master import Master
+from antenna_testbed.components.cores.parameters import COMPONENTS
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.frontends import cli
+from antenna_testbed.orchestrator.studies import scenarios
+from antenna_testbed.orchestrator.frontends.crosscheck import PLATFORM, TOOL
+from antenna_testbed.orchestrator.engine.export import VERSION
+from antenna_testbed.orchestrator.engine.master import Master
 
 
 @pytest.fixture(scope="module")

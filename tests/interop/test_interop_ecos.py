@@ -15,11 +15,11 @@ in process (ecospy's libecosc) is compared at 1e-9 deg.
 import numpy as np
 import pytest
 
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.cores.units import DEG
 
 from interop_helpers import (H, POSITIONS, TOL_DEG, ecos_binary, ecos_cli, import_ecospy, jacobi_stable,
                              max_diff_deg, orchestrator_run, step_input)
-from antenna_testbed.orchestrator.system import derive_ssp
+from antenna_testbed.orchestrator.engine.system import derive_ssp
 
 
 def step_package(ssp, name, folder):

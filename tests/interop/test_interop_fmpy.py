@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
-from antenna_testbed.components import backlash, plant, position, rate_loop
-from antenna_testbed.components.build import MODELS
-from antenna_testbed.components.lqg import LQGRateLoop
-from antenna_testbed.components.wind import Wind
-from antenna_testbed.components.units import DEG
+from antenna_testbed.components.design import lqg_design
+from antenna_testbed.components.cores import backlash, plant, position, rate_loop
+from antenna_testbed.components.fmu.build import MODELS
+from antenna_testbed.components.cores.lqg import LQGRateLoop
+from antenna_testbed.components.cores.wind import Wind
+from antenna_testbed.components.cores.units import DEG
 from interop_helpers import H, jacobi_stable, max_diff_deg, orchestrator_run, step_input
 
 N = 200  # 1 s
@@ -82,7 +83,7 @@ def test_lqg_rate_loop_alone_equals_its_core(fmus_dir):
                        rate_feedback=lambda s: 0.018 * math.sin(2 * math.pi * 5 * s - 0.3) + (0.002 if s > 0.4 else 0))
     names = ["torque_command", "rate_estimate", "disturbance_estimate"]
     res = simulate(fmus_dir, "LQGRateLoop", inputs, names)
-    core = LQGRateLoop()
+    core = LQGRateLoop(lqg_design.design())
     wc, wf = inputs["rate_command"], inputs["rate_feedback"]
     want = [core.signals(wc[0], wf[0])]
     for k in range(1, N + 1):

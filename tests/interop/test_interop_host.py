@@ -8,7 +8,7 @@ import zipfile
 
 import pytest
 
-from antenna_testbed.components.build import MODELS
+from antenna_testbed.components.fmu.build import MODELS
 
 
 CODE = r"""

@@ -1,7 +1,7 @@
 """The system in the Open Simulation Platform's libcosim (PyPI libcosimpy), against the orchestrator.
 
 libcosim's fixed-step algorithm is Jacobi only, so the runs use the Jacobi-stable
-parameter set (components.parameters.JACOBI_STABLE). libcosim propagates the
+parameter set (components.cores.parameters.JACOBI_STABLE). libcosim propagates the
 initial values through the feedthrough chain before the first step (N iterations
 in initialization mode); the orchestrator's Jacobi mode makes the same start with
 one exchange in dependency order (docs/INTEROP.md, "The Jacobi start").
@@ -14,7 +14,7 @@ import pytest
 
 from interop_helpers import (H, POSITIONS, TOL_DEG, jacobi_stable, libcosim_run, max_diff_deg, orchestrator_run,
                              step_input)
-from antenna_testbed.orchestrator.system import OSP_CONFIG, derive_ssp
+from antenna_testbed.orchestrator.engine.system import OSP_CONFIG, derive_ssp
 
 OBSERVED = [("Plant", v) for v in POSITIONS] + [("PositionController", "rate_command"),
                                                 ("RateLoop", "torque_command")]

@@ -2,8 +2,8 @@
 
 libcosim's fixed-step algorithm is Jacobi only. The LQG as ``testbed build`` builds it is unstable under Jacobi
 coupling, and no run-time value of the package changes that (its design is built into LQGRateLoop.fmu); the
-Jacobi-stable LQG is the same package with the FMU rebuilt on ``components.parameters.JACOBI_STABLE_LQG``
-(``python -m antenna_testbed.orchestrator.system fmus/testbed-lqg.ssp COPY --design ...``, docs/LQG.md).
+Jacobi-stable LQG is the same package with the FMU rebuilt on ``components.cores.parameters.JACOBI_STABLE_LQG``
+(``python -m antenna_testbed.orchestrator.engine.system fmus/testbed-lqg.ssp COPY --design ...``, docs/LQG.md).
 """
 
 import zipfile
@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from interop_helpers import H, POSITIONS, TOL_DEG, libcosim_run, max_diff_deg, orchestrator_run, step_input
-from antenna_testbed.components import lqg_design
-from antenna_testbed.components.parameters import JACOBI_STABLE_LQG, SAMPLE_TIME, by_component
-from antenna_testbed.components.wiring import LQG_WIND
-from antenna_testbed.orchestrator.master import Master
-from antenna_testbed.orchestrator.system import NS, derive_ssp, read_ssp
+from antenna_testbed.components.design import lqg_design
+from antenna_testbed.components.cores.parameters import JACOBI_STABLE_LQG, SAMPLE_TIME, by_component
+from antenna_testbed.components.cores.wiring import LQG_WIND
+from antenna_testbed.orchestrator.engine.master import Master
+from antenna_testbed.orchestrator.engine.system import NS, derive_ssp, read_ssp
 
 OBSERVED = [("Plant", v) for v in POSITIONS] + [("LQGRateLoop", "torque_command"), ("Wind", "disturbance_torque")]
 
@@ -39,7 +39,7 @@ def test_the_rebuilt_fmu_carries_the_jacobi_stable_design(lqg_ssp, lqg_jacobi_ss
             fmu = zipfile.ZipFile(z.extract("resources/LQGRateLoop.fmu", tmp_path / name))
         package = fmu.read("resources/slavemodule.txt").decode().strip()[:-len("_fmu")]
         namespace = {}
-        exec(fmu.read(f"resources/{package}/_design.py").decode(), namespace)
+        exec(fmu.read(f"resources/{package}/cores/_design.py").decode(), namespace)
         designs[name] = namespace["DESIGN"]
     assert designs["default"] == lqg_design.design()
     assert designs["jacobi"] == lqg_design.design(by_component(JACOBI_STABLE_LQG))
@@ -80,7 +80,7 @@ def test_the_lqg_package_as_built_runs_away_in_libcosim(lqg_ssp):
 def test_omsimulators_annotation_and_the_declared_dependencies_give_the_wirings_order(lqg_ssp):
     """OMSimulator takes its master from the first annotation and orders the FMUs by their declared
     dependencies; the orchestrator's dependency-ordered master orders them from the same declarations: the
-    order of components.wiring.LQG_WIND."""
+    order of components.cores.wiring.LQG_WIND."""
     with zipfile.ZipFile(lqg_ssp) as z:
         root = ET.fromstring(z.read("SystemStructure.ssd"))
     first = root.find("ssd:System/ssd:Annotations/ssc:Annotation", NS)

@@ -9,10 +9,10 @@ import pytest
 from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
-from antenna_testbed.components import parameters
-from antenna_testbed.components.parameters import COMPONENTS, SAMPLE_TIME
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator.system import (CONNECTIONS, NS, OSP_CONFIG, SYSTEM_INPUT, SystemFileError, derive_ssp, read_ssp)
+from antenna_testbed.components.cores import parameters
+from antenna_testbed.components.cores.parameters import COMPONENTS, SAMPLE_TIME
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.engine.system import CONNECTIONS, NS, OSP_CONFIG, SYSTEM_INPUT, SystemFileError, derive_ssp, read_ssp
 
 
 def ssd_root(ssp):
@@ -138,13 +138,13 @@ def test_a_derived_package_carries_other_values_and_a_start_value(ssp, tmp_path)
 
 def test_the_derive_command_line(ssp, tmp_path):
     dest = tmp_path / "small.ssp"
-    proc = subprocess.run([sys.executable, "-m", "antenna_testbed.orchestrator.system", str(ssp), str(dest),
+    proc = subprocess.run([sys.executable, "-m", "antenna_testbed.orchestrator.engine.system", str(ssp), str(dest),
                            "--set", "RateLoop.k_rate=0.3", "--start", "PositionController.position_command=0.02",
                            "--name", "jacobi-stable"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     system = read_ssp(dest)
     assert system.start_values["PositionController"]["position_command"] == 0.02 * DEG
-    bad = subprocess.run([sys.executable, "-m", "antenna_testbed.orchestrator.system", str(ssp), str(tmp_path / "z.ssp"),
+    bad = subprocess.run([sys.executable, "-m", "antenna_testbed.orchestrator.engine.system", str(ssp), str(tmp_path / "z.ssp"),
                           "--start", "PositionController.nothing=1"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "has no input 'nothing'" in bad.stderr
 
@@ -214,7 +214,7 @@ def test_a_component_source_outside_the_package_is_refused(ssp, tmp_path, source
 def test_an_ssv_value_in_the_parameters_display_unit_is_converted(ssp, tmp_path):
     """SSP 1.0: a parameter value is in the unit its element names. A set written by another tool in
     degrees (deg/s) gives the same SI value as the package's own in rad/s."""
-    from antenna_testbed.orchestrator.system import read_ssp
+    from antenna_testbed.orchestrator.engine.system import read_ssp
 
     other = tmp_path / "deg.ssp"
     with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(other, "w") as zout:

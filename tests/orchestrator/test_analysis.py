@@ -1,4 +1,4 @@
-"""orchestrator.analysis on systems whose answers are known in closed form."""
+"""orchestrator.studies.analysis on systems whose answers are known in closed form."""
 
 import math
 
@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from antenna_testbed.orchestrator import analysis
-from antenna_testbed.orchestrator.analysis import (AnalysisError, bandwidth_hz, derivative, overshoot, peak_abs,
-                                   settling_time, sine_gain, steady_state_error)
+from antenna_testbed.orchestrator.studies import analysis
+from antenna_testbed.orchestrator.studies.analysis import AnalysisError, bandwidth_hz, derivative, overshoot, peak_abs, settling_time, sine_gain, steady_state_error
 
 TAU = 0.01                              # s, first-order lag 1/(tau s + 1)
 F_CORNER = 1.0 / (2.0 * math.pi * TAU)  # Hz, its -3.01 dB (half-power) frequency

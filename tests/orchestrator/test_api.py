@@ -1,4 +1,4 @@
-"""The Python API (orchestrator.api): what a script gets, and what it is refused."""
+"""The Python API (orchestrator.frontends.api): what a script gets, and what it is refused."""
 
 import io
 import math
@@ -8,11 +8,12 @@ import zipfile
 import numpy as np
 import pytest
 
-from antenna_testbed.components.parameters import ParameterError, defaults
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator import api, scenarios
-from antenna_testbed.orchestrator import errors
-from antenna_testbed.orchestrator.errors import InputFileError, UsageError
+from antenna_testbed.components.cores.parameters import ParameterError, defaults
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.frontends import api
+from antenna_testbed.orchestrator.studies import scenarios
+from antenna_testbed.orchestrator.engine import errors
+from antenna_testbed.orchestrator.engine.errors import InputFileError, UsageError
 
 IDEAL = {"Plant.encoder_resolution": 0.0}
 

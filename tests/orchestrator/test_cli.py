@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from antenna_testbed.orchestrator.cli import main
+from antenna_testbed.orchestrator.frontends.cli import main
 
 ENCODER = 0.0025  # deg, the default encoder resolution
 
@@ -209,7 +209,7 @@ def test_a_run_ends_with_its_figures_and_overrides_keep_the_default_run(cli, tmp
 
 
 def test_a_run_of_another_package_with_system(cli, ssp, tmp_path):
-    from antenna_testbed.orchestrator.system import derive_ssp
+    from antenna_testbed.orchestrator.engine.system import derive_ssp
 
     other = derive_ssp(ssp, tmp_path / "slow.ssp", {"PositionController": {"v_max": 0.5 * 3.141592653589793 / 180}})
     code, out, err = cli("run", "large-step", "--system", str(other), "--out", str(tmp_path), "--quiet")
@@ -254,8 +254,8 @@ def test_plot_never_replaces_its_input_or_a_file_that_is_not_a_png(cli, tmp_path
 
 
 def test_build_and_validate(tmp_path, capsys):
-    from antenna_testbed.components.build import MODELS
-    from antenna_testbed.orchestrator.system import PACKAGES, read_ssp
+    from antenna_testbed.components.fmu.build import MODELS
+    from antenna_testbed.orchestrator.engine.system import PACKAGES, read_ssp
 
     assert main(["--fmus", str(tmp_path), "build"]) == 0
     out = capsys.readouterr().out
@@ -312,7 +312,7 @@ BROKEN = {
 def test_validate_names_a_binary_that_cannot_load_and_why(fmus_dir, tmp_path, capsys, case):
     import zipfile
 
-    from antenna_testbed.components.parameters import COMPONENTS
+    from antenna_testbed.components.cores.parameters import COMPONENTS
 
     folder = tmp_path / "fmus"
     folder.mkdir()

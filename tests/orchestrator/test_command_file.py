@@ -12,9 +12,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator import command_file, scenarios
-from antenna_testbed.orchestrator.progress import Progress
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.engine import command_file
+from antenna_testbed.orchestrator.studies import scenarios
+from antenna_testbed.orchestrator.engine.progress import Progress
 
 # the same command, 0 deg until 0.5 s, a step to 0.02 deg there, then a ramp to 0.04 deg at 2 s
 ROWS = [(0.0, 0.0), (0.5, 0.0), (0.5, 0.02), (2.0, 0.04)]

@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from antenna_testbed.orchestrator import export
-from antenna_testbed.orchestrator.errors import ExportError
+from antenna_testbed.orchestrator.engine import export
+from antenna_testbed.orchestrator.engine.errors import ExportError
 
 COLUMNS = ["Plant.antenna_position", "RateLoop.torque_command"]
 META = {"Plant.antenna_position": dict(unit="rad", display_unit="deg", factor=180 / np.pi, offset=0.0,

@@ -1,11 +1,11 @@
-"""A run's figures, streamed a chunk at a time, are orchestrator.analysis's on the whole record."""
+"""A run's figures, streamed a chunk at a time, are orchestrator.studies.analysis's on the whole record."""
 
 import numpy as np
 import pytest
 
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator import analysis, figures, scenarios
-from antenna_testbed.orchestrator.master import Master
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.studies import analysis, figures, scenarios
+from antenna_testbed.orchestrator.engine.master import Master
 
 
 def record(ssp, name, params=None):
@@ -61,9 +61,9 @@ def test_a_small_step_with_the_encoder_never_settles_into_the_2_percent_band(ssp
 def test_a_hold_in_gusts_has_its_rms_peak_and_mean_servo_error_streamed(fmus_dir, package):
     """wind-gusts (the Wind FMU of testbed-lqg.ssp, or the Wind core driven on testbed.ssp): the RMS, peak and
     mean of command - true position from the window's start on, the same in any chunking, and those of the
-    whole record (components of docs/LQG.md's study: orchestrator.lqg_study.stats)."""
-    from antenna_testbed.orchestrator.lqg_study import stats
-    from antenna_testbed.orchestrator.system import read_ssp
+    whole record (components of docs/LQG.md's study: orchestrator.studies.lqg_study.stats)."""
+    from antenna_testbed.orchestrator.studies.lqg_study import stats
+    from antenna_testbed.orchestrator.engine.system import read_ssp
 
     params = {"Wind": {"mean_speed": 20.0, "seed": 2}}
     s, values = scenarios.bind(scenarios.get("wind-gusts"), read_ssp(fmus_dir / package).components, params)

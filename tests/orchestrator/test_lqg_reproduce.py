@@ -1,5 +1,5 @@
-"""The LQG section of testbed reproduce (orchestrator.lqg_reproduce): its linear models of the loops under a
-Jacobi master, held against components.linear's and against the FMUs under --master jacobi, and the choice of
+"""The LQG section of testbed reproduce (orchestrator.studies.lqg_reproduce): its linear models of the loops under a
+Jacobi master, held against components.design.linear's and against the FMUs under --master jacobi, and the choice of
 the Jacobi-stable design."""
 
 import math
@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from antenna_testbed.components import linear
-from antenna_testbed.components import lqg_design as D
-from antenna_testbed.components.parameters import JACOBI_STABLE, JACOBI_STABLE_LQG, by_component
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator import analysis, frequency, lqg_reproduce as L, scenarios
-from antenna_testbed.orchestrator.errors import DivergenceError
-from antenna_testbed.orchestrator.master import Master
-from antenna_testbed.orchestrator.system import derive_ssp, read_ssp
+from antenna_testbed.components.design import linear
+from antenna_testbed.components.design import lqg_design as D
+from antenna_testbed.components.cores.parameters import JACOBI_STABLE, JACOBI_STABLE_LQG, by_component
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.studies import analysis, frequency, lqg_reproduce as L, scenarios
+from antenna_testbed.orchestrator.engine.errors import DivergenceError
+from antenna_testbed.orchestrator.engine.master import Master
+from antenna_testbed.orchestrator.engine.system import derive_ssp, read_ssp
 
 F = [1.0, 5.0, 20.0, 60.0]
 
@@ -52,7 +52,7 @@ def test_the_jacobi_stable_design_wind_is_where_the_jacobi_rate_loop_decays_fast
     radii = {float(v): L.radius(L.jacobi_rate_loop(D.controller_ss(D.design({"LQGDesign": {"design_wind_speed": v}}))))
              for v in grid}
     assert min(radii, key=radii.get) == chosen
-    assert radii[chosen] == pytest.approx(0.82, abs=0.005)                         # components.parameters says so
+    assert radii[chosen] == pytest.approx(0.82, abs=0.005)                         # components.cores.parameters says so
     assert L.radius(L.jacobi_rate_loop(D.controller("lqg"))) == pytest.approx(1.33, abs=0.005)
     assert L.radius(L.jacobi_position_loop(D.controller_ss(D.design(by_component(JACOBI_STABLE_LQG))))) < 1.0
 

@@ -1,8 +1,8 @@
-"""python -m antenna_testbed.orchestrator.lqg_study: the tables and plots of docs/LQG.md, on short runs."""
+"""python -m antenna_testbed.orchestrator.studies.lqg_study: the tables and plots of docs/LQG.md, on short runs."""
 
 import pytest
 
-from antenna_testbed.orchestrator import lqg_study
+from antenna_testbed.orchestrator.studies import lqg_study
 
 
 @pytest.mark.slow

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from antenna_testbed.components.loop import ClosedLoop
-from antenna_testbed.components.parameters import JACOBI_STABLE, by_component, defaults
-from antenna_testbed.components.units import DEG
-from antenna_testbed.components.wiring import TESTBED
-from antenna_testbed.orchestrator import scenarios
-from antenna_testbed.orchestrator.master import DivergenceError, Master, MasterError, causal_order
+from antenna_testbed.components.cores.loop import ClosedLoop
+from antenna_testbed.components.cores.parameters import JACOBI_STABLE, by_component, defaults
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.components.cores.wiring import TESTBED
+from antenna_testbed.orchestrator.studies import scenarios
+from antenna_testbed.orchestrator.engine.master import DivergenceError, Master, MasterError, causal_order
 
 
 def run(ssp, name, params=None, algorithm="gauss-seidel", stop=None, guards=None):
@@ -40,7 +40,7 @@ def test_gauss_seidel_on_the_fmus_equals_the_plain_python_loop(ssp, name, stop):
 
 def test_the_masters_order_from_the_fmus_dependencies_is_the_wirings_causal_order(ssp):
     """The master orders the connections from the FMUs' declared dependencies alone; the
-    components it reads them from come in the order components.wiring declares."""
+    components it reads them from come in the order components.cores.wiring declares."""
     with Master(ssp) as m:
         sources = [a for a, *_ in m.order]
     assert list(dict.fromkeys(sources)) == list(TESTBED.order)
@@ -214,8 +214,8 @@ def test_a_signal_whose_exception_is_swallowed_is_still_acted_on():
     import gc
     import signal
 
-    from antenna_testbed.orchestrator import interrupts
-    from antenna_testbed.orchestrator.errors import Interrupted
+    from antenna_testbed.orchestrator.engine import interrupts
+    from antenna_testbed.orchestrator.engine.errors import Interrupted
 
     previous = {sig: signal.getsignal(sig) for sig in interrupts.SIGNALS}
     interrupts.install()

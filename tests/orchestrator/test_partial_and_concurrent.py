@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from antenna_testbed.orchestrator import cli
+from antenna_testbed.orchestrator.frontends import cli
 from tests.packages import tamper
 
 
@@ -72,7 +72,7 @@ def test_a_step_an_fmu_refuses_keeps_the_samples_before_it(fmus_dir, ssp, tmp_pa
     """An FMU that fails in its step at 0.1 s (edited inside the package): the run says which FMU and
     why in one line, and keeps the samples up to 0.1 s, marked partial."""
     (tmp_path / "fmus").mkdir()
-    tamper(ssp, tmp_path / "fmus" / "testbed.ssp", "RateLoop", "rate_loop.py",
+    tamper(ssp, tmp_path / "fmus" / "testbed.ssp", "RateLoop", "cores/rate_loop.py",
            lambda t: t.replace('        """Nothing to remember: a proportional controller."""',
                                '        self.n = getattr(self, "n", 0) + 1\n'
                                '        if self.n > 20:\n            raise OverflowError("gave up at sample 21")'))

@@ -3,7 +3,7 @@ LOG_INTERVAL seconds while the count moves, so that a long sweep's log says what
 
 import io
 
-from antenna_testbed.orchestrator.progress import LOG_INTERVAL, Progress
+from antenna_testbed.orchestrator.engine.progress import LOG_INTERVAL, Progress
 
 
 class Clock:

@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from antenna_testbed.components import linear
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator import reproduce
-from antenna_testbed.orchestrator.cli import main
+from antenna_testbed.components.design import linear
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.studies import reproduce
+from antenna_testbed.orchestrator.frontends.cli import main
 
 IDEAL = reproduce.IDEAL
 
@@ -71,7 +71,7 @@ def test_small_step_settling_time_follows_the_cpp_law(ssp):
 @pytest.mark.parametrize("name", ["rate-offset-5", "rate-offset-100"])
 def test_rate_offset_steady_state_error_is_zero(ssp, name):
     # Table 3: steady-state error 0 mdeg
-    from antenna_testbed.orchestrator import analysis
+    from antenna_testbed.orchestrator.studies import analysis
     res = reproduce.run(ssp, name, IDEAL)
     err = (res.inputs["position_command"] - res["Plant.antenna_position"]) / DEG * 1e3
     assert analysis.steady_state_error(res.time, err, 2.0).max_abs < 1e-3

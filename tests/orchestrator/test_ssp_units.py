@@ -20,12 +20,12 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from antenna_testbed.components.parameters import JACOBI_STABLE, by_component, defaults
-from antenna_testbed.components.units import DEG
-from antenna_testbed.orchestrator import scenarios
-from antenna_testbed.orchestrator.errors import SystemFileError
-from antenna_testbed.orchestrator.master import Master, calls, plan
-from antenna_testbed.orchestrator.system import NS, Conversion, derive_ssp, read_ssp
+from antenna_testbed.components.cores.parameters import JACOBI_STABLE, by_component, defaults
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.orchestrator.studies import scenarios
+from antenna_testbed.orchestrator.engine.errors import SystemFileError
+from antenna_testbed.orchestrator.engine.master import Master, calls, plan
+from antenna_testbed.orchestrator.engine.system import NS, Conversion, derive_ssp, read_ssp
 
 Q = lambda prefix, tag: f"{{{NS[prefix]}}}{tag}"
 ENCODER = ("Plant", "encoder_position", "PositionController", "encoder_position")

@@ -15,9 +15,9 @@ import time
 import pandas as pd
 import pytest
 
-from antenna_testbed.orchestrator import api
-from antenna_testbed.orchestrator.errors import CallTimeout, MasterError
-from antenna_testbed.orchestrator.master import Master
+from antenna_testbed.orchestrator.frontends import api
+from antenna_testbed.orchestrator.engine.errors import CallTimeout, MasterError
+from antenna_testbed.orchestrator.engine.master import Master
 from tests.packages import tamper
 
 BLOCKS = {
@@ -34,7 +34,7 @@ def stuck_package(ssp, folder, how, mark):
     block = BLOCKS[how]
     if how == "pause":          # pause() returns at any signal: block again until the end of time
         block = "import ctypes\n            while True: ctypes.CDLL(None).pause()"
-    return tamper(ssp, folder / "testbed.ssp", "RateLoop", "rate_loop.py",
+    return tamper(ssp, folder / "testbed.ssp", "RateLoop", "cores/rate_loop.py",
                   lambda t: t.replace('        """Nothing to remember: a proportional controller."""',
                                       '        self.n = getattr(self, "n", 0) + 1\n'
                                       '        if self.n > 20:\n'

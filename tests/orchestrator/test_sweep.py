@@ -12,11 +12,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from antenna_testbed.orchestrator.cli import main
-from antenna_testbed.orchestrator.errors import InputFileError, UsageError
-from antenna_testbed.orchestrator.sweeps import METRICS, Sweep, SweepInterrupted, build, worker
-from antenna_testbed.orchestrator.sweeps.cluster import batches
-from antenna_testbed.orchestrator.sweeps.spec import grid_option, random_option
+from antenna_testbed.orchestrator.frontends.cli import main
+from antenna_testbed.orchestrator.engine.errors import InputFileError, UsageError
+from antenna_testbed.orchestrator.frontends.sweeps import METRICS, Sweep, SweepInterrupted, build, worker
+from antenna_testbed.orchestrator.frontends.sweeps.cluster import batches
+from antenna_testbed.orchestrator.frontends.sweeps.spec import grid_option, random_option
 
 # two short step runs that settle and one Jacobi run that diverges (k_rate = 1.2, docs/COUPLING.md)
 JACOBI = {"name": "jacobi", "scenario": "small-step", "stop_time": 1.0, "master": "jacobi",
@@ -204,8 +204,8 @@ def stop_after(n):
 
 
 def build_spec(args):
-    from antenna_testbed.orchestrator.cli import build_parser
-    from antenna_testbed.orchestrator.sweeps.spec import spec_from_args
+    from antenna_testbed.orchestrator.frontends.cli import build_parser
+    from antenna_testbed.orchestrator.frontends.sweeps.spec import spec_from_args
 
     return spec_from_args(build_parser().parse_args(["sweep", *map(str, args)]))[0]
 
@@ -316,7 +316,7 @@ def test_a_frequency_response_sweep_gives_the_bandwidth(fmus_dir, tmp_path):
 
 @pytest.mark.slow
 def test_the_help_examples_frequency_response_gives_the_figure_it_claims(fmus_dir, tmp_path, capsys):
-    from antenna_testbed.orchestrator import sweep as command
+    from antenna_testbed.orchestrator.frontends import sweep as command
 
     text = command.__doc__
     example = text[text.index("testbed sweep --scenario frequency-response"):]

@@ -10,9 +10,9 @@ import dask
 import pandas as pd
 import pytest
 
-from antenna_testbed.orchestrator.cli import main
-from antenna_testbed.orchestrator.sweeps import LocalScheduler, Sweep, worker
-from antenna_testbed.orchestrator.sweeps.cluster import ATTEMPTS, Batches
+from antenna_testbed.orchestrator.frontends.cli import main
+from antenna_testbed.orchestrator.frontends.sweeps import LocalScheduler, Sweep, worker
+from antenna_testbed.orchestrator.frontends.sweeps.cluster import ATTEMPTS, Batches
 
 from test_sweep import JACOBI, STEPS, metrics, same
 

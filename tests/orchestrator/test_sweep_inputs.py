@@ -6,7 +6,7 @@ import socket
 
 import pytest
 
-from antenna_testbed.orchestrator.cli import main
+from antenna_testbed.orchestrator.frontends.cli import main
 
 GOOD = ["--scenario", "small-step", "--grid", "RateLoop.k_rate=1.0"]
 

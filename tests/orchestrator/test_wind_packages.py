@@ -1,6 +1,6 @@
 """The packages with the Wind (issue 12, phase 2): fmus/testbed-wind.ssp (the paper's loop) and fmus/testbed-lqg.ssp
 (the LQG rate controller) from the wiring data, the wind-gusts scenario on them and on the default package, and their
-co-simulation against the plain-Python loop (components.loop.ClosedLoop on components.wiring.WIND and LQG_WIND)."""
+co-simulation against the plain-Python loop (components.cores.loop.ClosedLoop on components.cores.wiring.WIND and LQG_WIND)."""
 
 import json
 import zipfile
@@ -10,14 +10,15 @@ import numpy as np
 import pytest
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
-from antenna_testbed.components import parameters
-from antenna_testbed.components.loop import ClosedLoop
-from antenna_testbed.components.units import DEG
-from antenna_testbed.components.wiring import LQG_WIND, TESTBED, WIND
-from antenna_testbed.orchestrator import api, scenarios
-from antenna_testbed.orchestrator.cli import main
-from antenna_testbed.orchestrator.errors import MasterError
-from antenna_testbed.orchestrator.system import NS, PACKAGES, read_ssp
+from antenna_testbed.components.cores import parameters
+from antenna_testbed.components.design import lqg_design
+from antenna_testbed.components.cores.units import DEG
+from antenna_testbed.components.cores.wiring import LQG_WIND, TESTBED, WIND
+from antenna_testbed.orchestrator.frontends import api
+from antenna_testbed.orchestrator.studies import scenarios
+from antenna_testbed.orchestrator.frontends.cli import main
+from antenna_testbed.orchestrator.engine.errors import MasterError
+from antenna_testbed.orchestrator.engine.system import NS, PACKAGES, read_ssp
 
 WIRINGS = {"testbed-wind.ssp": WIND, "testbed-lqg.ssp": LQG_WIND}
 PLANT = ("antenna_position", "encoder_position", "antenna_rate", "motor_rate", "motor_current_1")
@@ -69,7 +70,7 @@ def test_the_fmus_of_a_wind_package_equal_the_plain_python_loop_bit_for_bit(fmus
     output and the wind torque, sample by sample, the same bits."""
     params = {"Wind": wind} if wind else {}
     run = api.run("wind-gusts", params, system=fmus_dir / name, stop_time=15.0)
-    loop = ClosedLoop(params, wiring=WIRINGS[name])
+    loop = lqg_design.closed_loop(params, wiring=WIRINGS[name])
     out = loop.run([0.0] * len(run.time))
     for col in PLANT:
         assert np.array_equal(run[f"Plant.{col}"], np.array([o[col] for o in out])), col
@@ -103,7 +104,7 @@ def test_a_run_of_the_wind_core_says_so_in_its_sidecar(fmus_dir, tmp_path):
     assert code == 0
     side = json.loads((tmp_path / "wind-gusts_Wind.mean_speed=7.json").read_text())["settings"]
     driven = side["driven_by_cores"]["Plant.disturbance_torque"]
-    assert driven["core"] == "components.wind.Wind"
+    assert driven["core"] == "components.cores.wind.Wind"
     assert driven["parameters"] == parameters.with_defaults("Wind", {"mean_speed": 7.0})
     assert "Wind core" in side["description"]
     assert "Wind" not in side["parameters"]          # no Wind FMU ran

@@ -1,0 +1,3 @@
+"""What users call: the ``testbed`` command (``cli``), the Python API (``api``), plots,
+sweeps on Dask (``sweep``, ``sweeps``) and the FMI cross-check export (``crosscheck``).
+"""
