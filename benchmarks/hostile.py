@@ -73,6 +73,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import date
 from pathlib import Path
+from antenna_testbed.orchestrator.engine.display import plain
+from antenna_testbed.components import __version__
 
 OUTCOMES = ("refused", "correct", "silently wrong", "crash/hang", "unhandled", "lost")
 KINDS = {
@@ -293,7 +295,7 @@ def tampered(code, anchor=STEP_ANCHOR):
         if anchor == OUTPUT_ANCHOR:
             body += anchor
         ctx.pkg.mkdir(parents=True, exist_ok=True)
-        TAMPER(ctx.fmus / "testbed.ssp", ctx.pkg / "testbed.ssp", "RateLoop", "rate_loop.py",
+        TAMPER(ctx.fmus / "testbed.ssp", ctx.pkg / "testbed.ssp", "RateLoop", "cores/rate_loop.py",
                lambda t: once(t, anchor, body.rstrip("\n") if anchor == STEP_ANCHOR else body))
         for leftover in ("RateLoop.fmu", "RateLoop.edited.fmu"):
             (ctx.pkg / leftover).unlink(missing_ok=True)
@@ -602,8 +604,8 @@ def command_of(case, ctx):
     if case.prog == "testbed":
         return [sys.executable, "-m", "antenna_testbed.orchestrator", *argv], "testbed " + shlex.join(argv)
     if case.prog == "system":
-        return ([sys.executable, "-m", "antenna_testbed.orchestrator.system", *argv],
-                "python -m antenna_testbed.orchestrator.system " + shlex.join(argv))
+        return ([sys.executable, "-m", "antenna_testbed.orchestrator.engine.system", *argv],
+                "python -m antenna_testbed.orchestrator.engine.system " + shlex.join(argv))
     if case.prog == "python":
         return [sys.executable, *argv], "python " + shlex.join(argv)
     if case.prog == "sh":
@@ -1854,8 +1856,8 @@ from fractions import Fraction
 from pathlib import Path
 import numpy as np
 from antenna_testbed import api
-from antenna_testbed.orchestrator.errors import TestbedError
-from antenna_testbed.components.parameters import ParameterError
+from antenna_testbed.orchestrator.engine.errors import TestbedError
+from antenna_testbed.components.cores.parameters import ParameterError
 
 F = Path(sys.argv[1])
 SYS, OUT = F / "testbed.ssp", Path("results")
@@ -2095,8 +2097,6 @@ def build_fmus(dest):
 
 
 def main(argv=None):
-    from antenna_testbed.orchestrator.display import plain
-
     ap = argparse.ArgumentParser(prog="python -m antenna_testbed.benchmarks.hostile", description=plain(__doc__),
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="results", help="folder of hostile.json (default: results)")
@@ -2176,7 +2176,6 @@ def main(argv=None):
         print(f"\nthe pass's FMU folder changed: {fmus_changed}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    from antenna_testbed.components import __version__
 
     commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True, check=False).stdout.strip()
