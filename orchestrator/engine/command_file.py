@@ -176,6 +176,9 @@ def _rows(path, numbered, sep, header, factors, times, values):
         t, v = numbers[0] * t_factor, numbers[1] * v_factor
         if not (math.isfinite(t) and math.isfinite(v)):
             raise CommandFileError(f"{path}, line {lineno}: {cells[0]}, {cells[1]} is not finite")
+        if abs(t) > MAX_TIME:
+            raise CommandFileError(f"{path}, line {lineno}: the time {cells[0]} is past the {MAX_TIME:g} s a command "
+                                   f"may span (a year); allowed: 0 to {MAX_TIME:g} s")
         if abs(v) > MAX_VALUE:
             raise CommandFileError(f"{path}, line {lineno}: the value {cells[1]} deg is past the {MAX_VALUE / DEG:g} "
                                    f"deg a command may reach (ten turns); allowed: -{MAX_VALUE / DEG:g} to "
@@ -642,7 +645,7 @@ def _read_chunks(path, buf, a, sep, header, progress, begun):
             keep = rows < stop
             rows, numbers = rows[keep], numbers[keep]
         t, v = numbers[:, 0] * factors[0], numbers[:, 1] * factors[1]
-        bad = ~(np.isfinite(t) & np.isfinite(v)) | (np.abs(v) > MAX_VALUE)
+        bad = ~(np.isfinite(t) & np.isfinite(v)) | (np.abs(v) > MAX_VALUE) | (np.abs(t) > MAX_TIME)
         bad[1:] |= t[1:] < t[:-1]
         if len(t) and last is not None:
             bad[0] |= t[0] < last
@@ -673,6 +676,11 @@ MAX_VALUE = 3600.0 * DEG
 """The largest command, in rad: ten turns. The paper gives no travel of the azimuth axis; ten turns
 lie beyond any command of a turntable, and keep the antenna position's resolution in double
 precision below 1e-12 deg. A value past it (1e308 deg) is a mistake in the file, not a command."""
+
+
+MAX_TIME = 365 * 86400.0
+"""The latest time of a command file, in s: a year (6.3e9 samples of 5 ms). A time past it (1e308 s)
+is a mistake in the file; it cannot be the stop time of a run."""
 
 
 def too_short(times, where):
@@ -713,6 +721,9 @@ def checked(times, values, where="command"):
                                f"{times[i - 1]:g} s; times must be in order (a time given twice is a step)")
     if times[0] < 0:
         raise CommandFileError(f"{where}: the first time, {times[0]:g} s, is negative; allowed: 0 s or later")
+    if times[-1] > MAX_TIME:
+        raise CommandFileError(f"{where}: the time {times[-1]:g} s is past the {MAX_TIME:g} s a command may span "
+                               f"(a year); allowed: 0 to {MAX_TIME:g} s")
     thrice = (times[:-2] == times[1:-1]) & (times[1:-1] == times[2:]) if len(times) > 2 else np.zeros(0, bool)
     if thrice.any():
         raise CommandFileError(f"{where}: time {times[int(np.argmax(thrice))]:g} s is given three times; a step "

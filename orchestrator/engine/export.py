@@ -35,8 +35,24 @@ FORMATS = ("csv", "parquet")
 LOCK = ".testbed.lock"
 
 
+def check_name(name, what="result name"):
+    """``name`` if it is a file name of its own: no folder in it, not ``..``, not empty. A name that
+    walked out of the results folder (``../elsewhere/x``, ``/abs/x``) would write, and with --force
+    overwrite, files the folder's lock does not cover."""
+    text = str(name)
+    bad = (not text.strip() or text in (".", "..") or "\0" in text or "/" in text
+           or (os.sep != "/" and os.sep in text) or (os.altsep and os.altsep in text))
+    if bad:
+        raise ExportError(f"{what} {text!r} is not allowed; allowed: a file name without a folder in it "
+                          f"(the folder is --out)")
+    return text
+
+
 def check_writable(out_dir, names, force=False):
-    """Raise ExportError unless every file in ``names`` can be (over)written in ``out_dir``."""
+    """Raise ExportError unless every file in ``names`` (plain file names) can be (over)written in
+    ``out_dir``."""
+    for n in names:
+        check_name(n, "file name")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ExportError(f"results folder {out} is a file, not a folder")
@@ -84,7 +100,7 @@ class FolderLock:
                               f"write elsewhere (--out)") from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"process {os.getpid()} ({' '.join(Path(a).name if i == 0 else a for i, a in enumerate(sys.argv))[:200]})"
-                  .encode(), 0)
+                  .encode("utf-8", "backslashreplace"), 0)      # an argument of bytes that are no UTF-8
         FolderLock._held[self.folder] = [fd, 1]
         return self
 

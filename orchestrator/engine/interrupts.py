@@ -8,7 +8,7 @@ raises ``Interrupted`` only outside ``held()``. Code that holds signals, or that
 had the exception swallowed, asks ``check()`` at the points where it can stop: the master
 after each macro step, a sweep between two results.
 
-``install()`` (the command line) sets the handler for SIGINT and SIGTERM for the life of the
+``install()`` (the command line) sets the handler for ``SIGNALS`` for the life of the
 process; ``held()`` sets it for a block in a process that has not (the API in a notebook),
 and restores what was there before.
 """
@@ -19,7 +19,8 @@ import threading
 
 from .errors import Interrupted
 
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+SIGNALS = (signal.SIGINT, signal.SIGTERM) + ((signal.SIGHUP,) if hasattr(signal, "SIGHUP") else ())
+"""Ctrl-C, SIGTERM (a batch system, ``kill``) and, where there is one, SIGHUP (the terminal closed)."""
 
 noted = []
 """The signals received and not yet acted on, oldest first (read it, don't keep it)."""

@@ -4,11 +4,28 @@
 (degrees for angles) into SI values checked against the parameter table.
 """
 
+import argparse
 import math
 
 from antenna_testbed.components.cores import parameters
 from antenna_testbed.components.cores.parameters import COMPONENTS, EXTRA_COMPONENTS, from_display
 from antenna_testbed.orchestrator.engine.errors import UsageError
+
+
+def seconds(text):
+    """An option's number of seconds as people type it (argparse ``type``): ``parameters.number``,
+    which refuses Python's own literal forms (``1_0``) that ``float`` takes."""
+    try:
+        return parameters.number(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+
+
+def whole(text):
+    """An option's whole number (argparse ``type``): digits, not ``1_0``."""
+    if not text.strip().lstrip("+-").isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
+    return int(text)
 
 
 def parse_sets(items):

@@ -34,7 +34,7 @@ from antenna_testbed.components.cores.parameters import (
     set_options,
 )
 from antenna_testbed.components.fmu.build import MODELS, BuildError, build_fmus
-from antenna_testbed.orchestrator.engine import interrupts
+from antenna_testbed.orchestrator.engine import interrupts, options
 from antenna_testbed.orchestrator.engine.binaries import binary_problems
 from antenna_testbed.orchestrator.engine.display import plain
 from antenna_testbed.orchestrator.engine.errors import TestbedError, UsageError
@@ -169,11 +169,11 @@ def build_parser():
                                     "rate-offset-100, small-step-no-cpp, large-step-no-cpp, disturbance-step, "
                                     "wind-gusts), or command")
     p.add_argument("file", nargs="?", help="with 'command': CSV of time (s), value (deg) rows")
-    p.add_argument("--stop-time", type=float, default=None, help="seconds (default: the scenario's)")
+    p.add_argument("--stop-time", type=options.seconds, default=None, help="seconds (default: the scenario's)")
     p.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE",
                    help="override a parameter, in the unit 'testbed list' shows (repeatable)")
     p.add_argument("--master", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
-    p.add_argument("--step-size", type=float, default=None, metavar="SECONDS",
+    p.add_argument("--step-size", type=options.seconds, default=None, metavar="SECONDS",
                    help="communication step (default: the package's, 0.005); the controllers sample every "
                         "5 ms whatever the step, e.g. 0.001 records the plant between samples")
     p.add_argument("--system", metavar="PATH.ssp", help="the SSP package to run (default: testbed.ssp in --fmus; "
@@ -187,7 +187,7 @@ def build_parser():
                    "(smaller and faster for long runs)")
     p.add_argument("--force", action="store_true", help="overwrite existing result files")
     p.add_argument("--quiet", action="store_true", help="no progress display")
-    p.add_argument("--call-timeout", type=float, metavar="SECONDS",
+    p.add_argument("--call-timeout", type=options.seconds, metavar="SECONDS",
                    help="end the run, keeping what it recorded, when one FMI call has not returned after SECONDS "
                         "(default: no limit; Ctrl-C or SIGTERM twice ends a run at once in any case)")
     p.set_defaults(execute=cmd_run)

@@ -44,6 +44,7 @@ import numpy as np
 
 from antenna_testbed.components.cores.parameters import SAMPLE_TIME
 from antenna_testbed.components.fmu.build import build_fmus
+from antenna_testbed.orchestrator.engine import options
 from antenna_testbed.orchestrator.engine.display import variable_units
 from antenna_testbed.orchestrator.engine.errors import ExportError, UsageError
 from antenna_testbed.orchestrator.engine.export import VERSION, check_writable
@@ -261,7 +262,7 @@ def cmd_crosscheck(args):
 def add_parser(subparsers):
     p = subparsers.add_parser("crosscheck", help="run a scenario and write it in the FMI cross-check layout")
     p.add_argument("scenario", help="small-step, large-step, rate-offset-5 or rate-offset-100")
-    p.add_argument("--stop-time", type=float, default=None, help="seconds (default: the scenario's)")
+    p.add_argument("--stop-time", type=options.seconds, default=None, help="seconds (default: the scenario's)")
     p.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE",
                    help="override a parameter, in the unit 'testbed list' shows (repeatable)")
     p.add_argument("--master", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")

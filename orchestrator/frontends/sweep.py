@@ -74,6 +74,7 @@ import argparse
 import math
 import sys
 
+from antenna_testbed.orchestrator.engine import options
 from antenna_testbed.orchestrator.engine.display import plain
 from antenna_testbed.orchestrator.engine.errors import UsageError
 from antenna_testbed.orchestrator.engine.progress import Progress
@@ -175,7 +176,7 @@ def add_parser(sub):
     p.add_argument("spec", nargs="?", help="sweep spec (TOML); options below override it")
     p.add_argument("--scenario", help="a scenario of 'testbed list', command, or frequency-response")
     p.add_argument("--command-file", metavar="FILE", help="with --scenario command: CSV of time (s), value (deg) rows")
-    p.add_argument("--stop-time", type=float, dest="stop_time", help="seconds (default: the scenario's)")
+    p.add_argument("--stop-time", type=options.seconds, dest="stop_time", help="seconds (default: the scenario's)")
     p.add_argument("--master", choices=("gauss-seidel", "jacobi"))
     p.add_argument("--name", help="results file stem (default: sweep-<scenario>)")
     p.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE", help="a fixed value (repeatable)")
@@ -183,14 +184,14 @@ def add_parser(sub):
                    help="values of a grid axis (repeatable: the grid is every combination)")
     p.add_argument("--random", action="append", metavar="COMPONENT.PARAM=MIN:MAX[:log]|V1,V2,...",
                    help="a uniformly (or log-uniformly) drawn parameter, or a choice (repeatable)")
-    p.add_argument("--samples", type=int, help="number of random draws")
-    p.add_argument("--seed", type=int, help="seed of the random draws (default 0)")
+    p.add_argument("--samples", type=options.whole, help="number of random draws")
+    p.add_argument("--seed", type=options.whole, help="seed of the random draws (default 0)")
     p.add_argument("--loop", choices=("position", "rate"), help="frequency response: which loop")
     p.add_argument("--frequencies", help="frequency response: comma-separated frequencies, Hz")
-    p.add_argument("--amplitude", type=float, help="frequency response: sine amplitude, deg (deg/s for the rate loop)")
-    p.add_argument("--workers", type=int, help="local cluster: worker processes (default: one per core)")
+    p.add_argument("--amplitude", type=options.seconds, help="frequency response: sine amplitude, deg (deg/s for the rate loop)")
+    p.add_argument("--workers", type=options.whole, help="local cluster: worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
-    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="SECONDS",
+    p.add_argument("--connect-timeout", type=options.seconds, default=10.0, metavar="SECONDS",
                    help="how long to wait for --scheduler and its workers (default: 10)")
     p.add_argument("--serial", action="store_true", help="no Dask: the runs one after another in this process")
     p.add_argument("--out", default="results", help="results folder (default: results)")

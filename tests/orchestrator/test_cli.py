@@ -405,3 +405,19 @@ def test_a_full_disk_keeps_the_earlier_result_whole_and_leaves_no_partial(ssp, t
     errors = [line for line in proc.stderr.splitlines() if line.startswith("testbed: error:")]
     assert len(errors) == 2 and all("no space left on device" in e for e in errors), proc.stderr
     assert "kept" not in proc.stderr
+
+
+def test_a_results_folder_named_in_bytes_that_are_no_utf8_is_written(fmus_dir, tmp_path):
+    """A folder name of Latin-1 bytes (a file system of another locale): the lock names the command
+    with those bytes escaped; before, writing the lock failed with an internal error
+    (UnicodeEncodeError)."""
+    import os
+    import subprocess
+    import sys
+
+    out = os.fsencode(str(tmp_path)) + b"/r\xe9sultats"
+    proc = subprocess.run([os.fsencode(sys.executable), b"-m", b"antenna_testbed.orchestrator", b"--fmus",
+                           os.fsencode(str(fmus_dir)), b"run", b"small-step", b"--stop-time", b"0.1", b"--out", out,
+                           b"--quiet"], capture_output=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")
+    assert os.path.isfile(out + b"/small-step.csv") and os.path.isfile(out + b"/small-step.json")

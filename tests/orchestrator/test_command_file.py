@@ -200,6 +200,7 @@ BAD = {
     "quotes around two cells": b'"0,1",2\n',
     "text after a quoted number": b'"1"x,2\n',
     "nul after a utf-8 byte-order mark": codecs.BOM_UTF8 + b"0,0\n1,\x001\n",
+    "a time past a year (1e308 s)": b"0,0\n1e308,1\n",
     "a utf-8 byte-order mark, then latin-1": codecs.BOM_UTF8 + "t,v\n0,0\n1,1 \u00b0\n".encode("latin-1"),
 }
 

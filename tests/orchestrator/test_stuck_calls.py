@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 
 from antenna_testbed.orchestrator.frontends import api
-from antenna_testbed.orchestrator.engine.errors import CallTimeout, MasterError
+from antenna_testbed.orchestrator.engine.errors import CallTimeout, MasterError, SystemFileError
 from antenna_testbed.orchestrator.engine.master import Master
 from tests.packages import tamper
 
@@ -132,7 +132,43 @@ def test_a_run_within_its_call_timeout_is_not_touched(ssp):
     assert (plain.to_dataframe().to_numpy() == limited.to_dataframe().to_numpy()).all()
 
 
-@pytest.mark.parametrize("bad", [0, -1.0, float("nan"), float("inf"), "5", True])
+@pytest.mark.parametrize("bad", [0, -1.0, float("nan"), float("inf"), "5", True, 1e-9, 0.05])
 def test_a_call_timeout_must_be_a_positive_number_of_seconds(ssp, bad):
-    with pytest.raises(MasterError, match=r"call time limit .* s is not allowed; allowed: a positive number"):
+    """A limit shorter than the watcher's look (every 50 ms) could never be kept: refused too."""
+    with pytest.raises(MasterError, match=r"call time limit .* s is not allowed; allowed: a positive number of "
+                                          r"seconds, at least 0.1"):
         Master(ssp, call_timeout=bad)
+
+
+@pytest.mark.slow
+def test_sighup_a_closed_terminal_stops_a_run_as_sigterm_does(ssp, tmp_path):
+    """SIGHUP (the terminal closed) at a known point of the run: the samples so far are kept,
+    marked partial, and the process ends with 129; before, it died by the signal and left only a
+    temporary file."""
+    package = stuck_package(ssp, tmp_path / "fmus", "sleep", tmp_path / "blocked")
+    proc = start(package, tmp_path / "out")
+    wait_for(tmp_path / "blocked", proc)
+    proc.send_signal(signal.SIGHUP)
+    proc.send_signal(signal.SIGHUP)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 129, err
+    check_kept(tmp_path / "out", "Interrupted", "SIGHUP")
+
+
+def test_a_package_whose_fmu_member_is_corrupt_is_refused_naming_it(ssp, tmp_path):
+    """Compressed data that does not inflate (zlib.error) is a bad package, not an internal error."""
+    import zipfile
+
+    bad = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(bad, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            dst.writestr(item.filename, src.read(item), zipfile.ZIP_DEFLATED)
+    data = bytearray(bad.read_bytes())
+    with zipfile.ZipFile(bad) as z:
+        info = z.getinfo("resources/RateLoop.fmu")
+    start_of_data = info.header_offset + 30 + len(info.filename.encode()) + len(info.extra)
+    for i in range(start_of_data + 100, start_of_data + 400):
+        data[i] ^= 0x5A
+    bad.write_bytes(bytes(data))
+    with pytest.raises(SystemFileError, match=r"bad.ssp is not a valid SSP package \((error|BadZipFile)"):
+        Master(bad)

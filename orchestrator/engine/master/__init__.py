@@ -40,6 +40,7 @@ import tempfile
 import threading
 import time as _time
 import zipfile
+import zlib
 from dataclasses import replace
 from pathlib import Path
 
@@ -113,9 +114,10 @@ class Master:
     def __init__(self, ssp, parameters=None, algorithm="gauss-seidel", disconnect=(), guards=None, step_size=None,
                  call_timeout=None):
         if call_timeout is not None and not (isinstance(call_timeout, (int, float)) and not isinstance(
-                call_timeout, bool) and math.isfinite(call_timeout) and call_timeout > 0):
+                call_timeout, bool) and math.isfinite(call_timeout) and call_timeout >= 2 * POLL):
             raise MasterError(f"call time limit {call_timeout!r} s is not allowed; allowed: a positive number of "
-                              f"seconds, or None for no limit")
+                              f"seconds, at least {2 * POLL:g} (the calls are watched every {POLL:g} s), or None "
+                              f"for no limit")
         self.call_timeout = None if call_timeout is None else float(call_timeout)
         self._abandoned = None           # the error that ended a run without its FMI thread
         if algorithm not in MASTERS:
@@ -165,8 +167,9 @@ class Master:
         try:
             with zipfile.ZipFile(self.ssp) as z:
                 z.extractall(Path(self._workdir) / "ssp")
-        except zipfile.BadZipFile as err:
-            raise SystemFileError(f"{self.ssp} is not a valid SSP package ({err})") from None
+        except (zipfile.BadZipFile, zlib.error, EOFError) as err:    # not a zip, or a member's data corrupt
+            raise SystemFileError(f"{self.ssp} is not a valid SSP package ({type(err).__name__}: {err}); rebuild "
+                                  f"it with 'testbed build'") from None
         except OSError as err:           # the temporary folder, not the package
             raise MasterError(f"{self.ssp} cannot be unpacked into the temporary folder {self._workdir}: "
                               f"{err.strerror or err}; free space there, or set TMPDIR to a folder with room "
