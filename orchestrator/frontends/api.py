@@ -278,7 +278,7 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
     overrides = nested(params)
     values = merged(s.params, overrides)
     stop = s.stop_time if stop_time is None else float(stop_time)
-    name = name or run_name(s, overrides, master, step_size, system)
+    name = export.check_name(name) if name is not None else run_name(s, overrides, master, step_size, system)
     ssp = Path(system)
 
     s, values = scenarios.bind(s, read_ssp(ssp).components, values)
