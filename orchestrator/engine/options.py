@@ -6,6 +6,7 @@
 
 import argparse
 import math
+import re
 
 from antenna_testbed.components.cores import parameters
 from antenna_testbed.components.cores.parameters import COMPONENTS, EXTRA_COMPONENTS, from_display
@@ -28,8 +29,76 @@ def whole(text):
     return int(text)
 
 
+UNIT_TEXT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z\u00b0][\w /*^.\u00b0-]*?)?\s*$")
+"""A number, then perhaps a unit that begins with a letter: '0.8 deg/s', '2e-3 rad', '12 N m'."""
+
+
+def _pint_unit(unit):
+    """A unit of the table as pint spells it: 'deg/s2' -> 'degree/second**2', 'N m' -> 'newton*meter'."""
+    words = {"deg": "degree", "rad": "radian", "s": "second", "N": "newton", "m": "meter", "A": "ampere",
+             "V": "volt", "kg": "kilogram", "Hz": "hertz", "Ohm": "ohm", "H": "henry", "1": "dimensionless"}
+    text = re.sub(r"([A-Za-z]+)2\b", r"\1**2", unit.replace(" ", "*"))
+    return re.sub(r"[A-Za-z]+", lambda m: words.get(m.group(0), m.group(0)), text)
+
+
+def _same(unit):
+    """A unit as written, with its products spelt one way: 'N m', 'N*m' and 'N.m' are 'N.m'."""
+    return re.sub(r"\s*[.*\u00b7]\s*|\s+", ".", unit.strip())
+
+
+def value_of(comp, name, value):
+    """A parameter value as a user gives it -> its SI value, checked against the table.
+
+    One convention everywhere (``--set``, the API, sweeps, command files): a bare number is in the
+    unit ``testbed list`` shows (degrees for angles: ``v_max`` 0.8 is 0.8 deg/s); a text with a
+    unit (``"0.8 deg/s"``, ``"0.01396 rad/s"``) is in that unit, which must be the parameter's
+    display unit or its SI unit; a quantity of pint (anything with ``.to`` and ``.magnitude``)
+    is converted by pint. ParameterError (or UsageError) names what is wrong."""
+    p = parameters.table(comp).get(name)
+    if p is None:
+        return parameters.check(comp, name, value)          # its refusal names what is allowed
+    shown = p.display_unit or p.unit
+    if p.kind != "Real" or isinstance(value, bool):
+        return parameters.check(comp, name, value)
+    if hasattr(value, "to") and hasattr(value, "magnitude"):          # a pint Quantity
+        try:
+            magnitude = value.to(_pint_unit(shown)).magnitude
+        except Exception as err:            # pint's DimensionalityError, UndefinedUnitError
+            raise UsageError(f"{comp}.{name} = {value!s}: {type(err).__name__}: {' '.join(str(err).split())}; "
+                             f"allowed: a quantity in {shown}") from None
+        return parameters.check(comp, name, from_display(float(magnitude), p.unit, p.display_unit))
+    if isinstance(value, str):
+        m = UNIT_TEXT.match(value)
+        if m and m.group(2):
+            unit = _same(m.group(2))
+            if unit == _same(p.unit):
+                return parameters.check(comp, name, parameters.number(m.group(1)))
+            if unit == _same(shown):
+                return parameters.check(comp, name, from_display(parameters.number(m.group(1)), p.unit,
+                                                                 p.display_unit))
+            allowed = " or ".join(dict.fromkeys(u for u in (shown, p.unit) if u))
+            raise UsageError(f"{comp}.{name} = {value!r}: the unit {unit!r} is not allowed; allowed: {allowed} "
+                             f"(or a number alone, in {shown or 'its unit'})")
+        try:
+            number = parameters.number(value)
+        except ValueError:
+            raise UsageError(f"{comp}.{name} = {value!r} is not a number") from None
+        if not math.isfinite(number):
+            raise UsageError(f"{comp}.{name} = {value!r} is not finite")
+        value = number
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return parameters.check(comp, name, value)
+    if not math.isfinite(x):
+        return parameters.check(comp, name, x)
+    return parameters.check(comp, name, from_display(x, p.unit, p.display_unit))
+
+
 def parse_sets(items):
-    """``["Plant.encoder_resolution=0", ...]`` (display units) -> {component: {name: SI value}}."""
+    """``["Plant.encoder_resolution=0", "PositionController.v_max=0.8 deg/s", ...]`` -> {component:
+    {name: SI value}}: each value as ``value_of`` reads it (a bare number in the unit testbed list
+    shows)."""
     out = {}
     for item in items or []:
         if "=" not in item or "." not in item.split("=", 1)[0]:
@@ -42,17 +111,10 @@ def parse_sets(items):
         table = parameters.table(comp)
         if name not in table:
             raise UsageError(f"--set {item!r}: unknown parameter {name!r} of {comp}; allowed: {', '.join(table)}")
-        p = table[name]
-        value = raw
-        if p.kind == "Real":
-            try:
-                value = parameters.number(raw)
-            except ValueError:
-                raise UsageError(f"--set {item!r}: {raw!r} is not a number") from None
-            if not math.isfinite(value):
-                raise UsageError(f"--set {item!r}: {raw!r} is not finite")
-            value = from_display(value, p.unit, p.display_unit)
-        out.setdefault(comp, {})[name] = parameters.check(comp, name, value)
+        try:
+            out.setdefault(comp, {})[name] = value_of(comp, name, raw)
+        except UsageError as err:
+            raise UsageError(f"--set {item!r}: {err}") from None
     return out
 
 
