@@ -129,6 +129,10 @@ def cmd_run(args):
         raise UsageError(f"--system {args.system}: {'a folder, not' if ssp.is_dir() else 'no such file, not'} an SSP "
                          f"package; allowed: a package file, e.g. one 'testbed build' writes ("
                          + ", ".join(str(Path(args.fmus) / name) for name in PACKAGES) + ") or a copy of one")
+    if not args.system and not ssp.is_file():
+        raise UsageError(f"no system package at {ssp.resolve()} (--fmus {args.fmus}, from the folder {Path.cwd()}); "
+                         f"run 'testbed build' in {Path.cwd()}, or pass --fmus FOLDER: the folder 'testbed build' "
+                         f"wrote the FMUs into")
     warn_if_stale(ssp)
     step = args.step_size if args.step_size is not None else None
     progress = None if args.quiet else Progress(scenario.name, unit="s simulated", scale=step or SAMPLE_TIME)
@@ -195,6 +199,11 @@ def build_parser():
     import importlib
     for module in EXTRA_COMMANDS:
         importlib.import_module(module).add_parser(sub)
+    # the global options are taken after the subcommand too, where users put them (testbed run
+    # small-step --fmus fmus); given there, they win over the same option before it
+    for command in sub.choices.values():
+        if not any("--fmus" in a.option_strings for a in command._actions):
+            command.add_argument("--fmus", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     return parser
 
 
