@@ -90,25 +90,62 @@ def cmd_validate(args):
 
 
 def cmd_list(args):
-    print("Scenarios:")
-    for name, make in scenarios.SCENARIOS.items():
-        s = make()
-        print(f"  {name:18s} {s.description}, {s.stop_time:g} s")
-    print("  command FILE.csv   position command from time (s), value (deg) rows")
-    print("\nComponents and parameters (values in the unit shown; --set takes the same unit):")
+    names = list(getattr(args, "names", None) or [])
+    every = COMPONENTS + EXTRA_COMPONENTS
+    shown_scenarios, shown = [], {}          # scenario names; {component: [parameter names] or None for all}
+    for name in names:
+        if name in scenarios.SCENARIOS or name == "command":
+            shown_scenarios.append(name)
+        elif name in every:
+            shown[name] = None
+        elif "." in name and name.split(".", 1)[0] in every:
+            comp, param = name.split(".", 1)
+            table = parameters.table(comp)
+            if param not in table:
+                raise UsageError(f"{comp} has no parameter {param!r}; its parameters: {', '.join(table)}")
+            if shown.get(comp, []) is not None:
+                shown.setdefault(comp, []).append(param)
+        else:
+            raise UsageError(f"unknown name {name!r} for 'testbed list'; allowed: a scenario ("
+                             f"{', '.join(scenarios.SCENARIOS)}, command), a component ({', '.join(every)}) or "
+                             f"COMPONENT.PARAM (e.g. Plant.encoder_resolution)")
+    if not names or shown_scenarios:
+        print("Scenarios:")
+        for name, make in scenarios.SCENARIOS.items():
+            if not names or name in shown_scenarios:
+                s = make()
+                print(f"  {name:18s} {s.description}, {s.stop_time:g} s")
+        if not names or "command" in shown_scenarios:
+            print("  command FILE.csv   position command from time (s), value (deg) rows")
+    if not names or shown:
+        print(("\n" if not names or shown_scenarios else "") +
+              "Components and parameters (values in the unit shown; --set takes the same unit):")
     where = {"Wind": "in testbed-wind.ssp and testbed-lqg.ssp; wind-gusts drives its core on a package without it",
              "LQGRateLoop": "in testbed-lqg.ssp, in place of RateLoop",
              "LQGDesign": "build time: the design LQGRateLoop.fmu carries, not a parameter of a package"}
-    for comp in COMPONENTS + EXTRA_COMPONENTS:
+    rows = [p for comp in every for p in parameters.table(comp).values()]
+    name_width = max(len(p.name) for p in rows)
+    unit_width = max(len(p.display_unit or p.unit) for p in rows)
+    for comp in every:
+        if names and comp not in shown:
+            continue
         print(f"  {comp}" + (f" ({where[comp]})" if comp in where else ""))
         for p in parameters.table(comp).values():
+            if shown.get(comp) is not None and p.name not in shown[comp]:
+                continue
+            value = p.display_value()
+            value = f"{value:.6g}" if isinstance(value, float) else str(value)    # at most 6 digits: aligned
             unit = p.display_unit or p.unit
-            print(f"    {p.name:20s} {p.display_value()!s:>12} {unit:10s} {p.description} [{p.origin}]")
-    print("\nJacobi-stable set: " + set_options(JACOBI_STABLE))
+            print(f"    {p.name:{name_width}s} {value:>12} {unit:{unit_width}s} {p.description} [{p.origin}]")
+    if not names:
+        print("\nJacobi-stable set: " + set_options(JACOBI_STABLE))
     return 0
 
 
 def cmd_run(args):
+    _fmpy_options(args)
+    if args.scenario is None:
+        raise UsageError("run needs a scenario of 'testbed list', or command FILE.csv, or --input-file FILE.csv")
     if args.scenario == "command":
         if not args.file:
             raise UsageError("run command needs a FILE.csv of time (s), value (deg) rows")
@@ -149,6 +186,31 @@ def cmd_run(args):
     return 0
 
 
+def _fmpy_options(args):
+    """The options of ``testbed run`` named as fmpy's ``simulate`` names them, onto its own."""
+    if args.input_file is not None:
+        if args.scenario not in (None, "command") or (args.scenario == "command" and args.file):
+            raise UsageError(f"--input-file {args.input_file} gives the command; allowed: no scenario with it (or "
+                             f"'command' alone), not {' '.join(filter(None, (args.scenario, args.file)))!r}")
+        args.scenario, args.file = "command", args.input_file
+    if args.start_values:
+        if len(args.start_values) % 2:
+            raise UsageError(f"--start-values {' '.join(args.start_values)}: expected pairs of COMPONENT.PARAM "
+                             f"VALUE; the last name has no value")
+        pairs = zip(args.start_values[::2], args.start_values[1::2])
+        args.set = (args.set or []) + [f"{name}={value}" for name, value in pairs]
+    if args.output_file is not None:
+        given = [o for o, v in (("--name", args.name), ("--parquet", args.parquet)) if v] + \
+                (["--out"] if args.out != RUNS else [])
+        if given:
+            raise UsageError(f"--output-file {args.output_file} names the result file; allowed: without "
+                             f"{', '.join(given)}")
+        path = Path(args.output_file)
+        if path.suffix not in (".csv", ".parquet"):
+            raise UsageError(f"--output-file {args.output_file}: allowed: a file name ending .csv or .parquet")
+        args.out, args.name, args.parquet = str(path.parent), path.stem, path.suffix == ".parquet"
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="testbed", description=plain(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -165,13 +227,17 @@ def build_parser():
                                          "this platform (instantiate and free)")
     p.set_defaults(execute=cmd_validate)
 
-    p = sub.add_parser("list", help="scenarios, components and parameters with units and defaults")
+    p = sub.add_parser("list", help="scenarios, components and parameters with units and defaults (only those "
+                                     "named, if names are given)")
+    p.add_argument("names", nargs="*", metavar="NAME", help="a scenario (small-step, ...), a component (Plant, ...) "
+                                                            "or COMPONENT.PARAM (Plant.encoder_resolution) to list "
+                                                            "alone (default: everything)")
     p.set_defaults(execute=cmd_list)
 
     p = sub.add_parser("run", help="run one scenario through the FMUs")
-    p.add_argument("scenario", help="a scenario of 'testbed list' (small-step, large-step, rate-offset-5, "
-                                    "rate-offset-100, small-step-no-cpp, large-step-no-cpp, disturbance-step, "
-                                    "wind-gusts), or command")
+    p.add_argument("scenario", nargs="?", help="a scenario of 'testbed list' (small-step, large-step, rate-offset-5, "
+                                               "rate-offset-100, small-step-no-cpp, large-step-no-cpp, "
+                                               "disturbance-step, wind-gusts), or command (or --input-file)")
     p.add_argument("file", nargs="?", help="with 'command': CSV of time (s), value (deg) rows")
     p.add_argument("--stop-time", type=options.seconds, default=None, help="seconds (default: the scenario's)")
     p.add_argument("--set", action="append", metavar="COMPONENT.PARAM=VALUE",
@@ -194,6 +260,13 @@ def build_parser():
     p.add_argument("--call-timeout", type=options.seconds, metavar="SECONDS",
                    help="end the run, keeping what it recorded, when one FMI call has not returned after SECONDS "
                         "(default: no limit; Ctrl-C or SIGTERM twice ends a run at once in any case)")
+    fmpy = p.add_argument_group("as fmpy's simulate names them")
+    fmpy.add_argument("--input-file", metavar="FILE.csv", help="the position command from FILE: time (s), value "
+                      "(deg) rows (the same as 'testbed run command FILE.csv')")
+    fmpy.add_argument("--output-file", metavar="PATH", help="the result file, .csv or .parquet, its sidecar beside "
+                      "it (instead of --out, --name and --parquet)")
+    fmpy.add_argument("--start-values", nargs="+", metavar="NAME VALUE", help="parameter values as pairs "
+                      "(COMPONENT.PARAM VALUE ...), as --set takes them")
     p.set_defaults(execute=cmd_run)
 
     import importlib

@@ -77,3 +77,32 @@ def test_set_takes_a_unit(fmus_dir, tmp_path):
                      f"PositionController.v_max={0.8 * DEG!r} rad/s", "--out", str(tmp_path), "--quiet"])
     assert code == 0
     assert [p.name for p in tmp_path.glob("*.csv")] == ["large-step_PositionController.v_max=0.8.csv"]
+
+
+def test_the_options_fmpy_users_know_run_the_same_run(fmus_dir, tmp_path):
+    """--input-file, --output-file and --start-values, as fmpy's simulate names them, give the run
+    that 'command FILE', --out/--name and --set give."""
+    import pandas as pd
+
+    command = tmp_path / "in.csv"
+    command.write_text("t,v\n0,0\n1,0.02\n")
+    ours = cli.main(["--fmus", str(fmus_dir), "run", "command", str(command), "--set", "RateLoop.k_rate=0.9",
+                     "--stop-time", "0.5", "--out", str(tmp_path / "a"), "--name", "mine", "--quiet"])
+    fmpy_like = cli.main(["run", "--fmus", str(fmus_dir), "--input-file", str(command), "--start-values",
+                          "RateLoop.k_rate", "0.9", "--stop-time", "0.5", "--output-file", str(tmp_path / "b" / "mine.csv"),
+                          "--quiet"])
+    assert ours == fmpy_like == 0
+    assert pd.read_csv(tmp_path / "a" / "mine.csv").equals(pd.read_csv(tmp_path / "b" / "mine.csv"))
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["run", "small-step", "--input-file", "x.csv"], "--input-file x.csv gives the command"),
+    (["run", "small-step", "--output-file", "r.txt"], "allowed: a file name ending .csv or .parquet"),
+    (["run", "small-step", "--output-file", "r.csv", "--name", "n"], "allowed: without --name"),
+    (["run", "small-step", "--start-values", "RateLoop.k_rate"], "expected pairs of COMPONENT.PARAM VALUE"),
+    (["run"], "run needs a scenario"),
+])
+def test_the_fmpy_named_options_refuse_what_does_not_fit(fmus_dir, argv, fragment, capsys):
+    assert cli.main(["--fmus", str(fmus_dir), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and fragment in err[0]
