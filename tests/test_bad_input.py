@@ -214,6 +214,20 @@ CASES = [
      "'forty' is not an integer"),
     ("ssv-unknown-name", lambda c: c.run("small-step", fmus=c.ssv("RateLoop", 'name="k_rate"', 'name="k_rat"')),
      "names 'k_rat', which is neither a parameter nor an input of RateLoop"),
+    ("ssv-parameter-twice", lambda c: c.run("small-step", fmus=c.ssv(
+        "RateLoop", "</ssv:Parameters>",
+        '<ssv:Parameter name="k_rate"><ssv:Real value="0.3" unit="1" /></ssv:Parameter></ssv:Parameters>')),
+     "resources/RateLoop.ssv: parameter 'k_rate' is given twice, '1.2' and '0.3'; allowed: one value of each "
+     "parameter in a set"),
+    ("ssv-wrong-root", lambda c: c.run("small-step", fmus=c.package(
+        lambda n, d: b"<?xml version='1.0'?><foo/>" if n == "resources/RateLoop.ssv" else d)),
+     "resources/RateLoop.ssv: the root element is foo, not ssv:ParameterSet; allowed: an SSV parameter set"),
+    ("ssp-corrupt-ssd", lambda c: c.run("small-step", fmus=_corrupt(c, "SystemStructure.ssd")),
+     "testbed.ssp: its member SystemStructure.ssd is corrupt (Error -3 while decompressing data"),
+    ("ssp-corrupt-parameter-set", lambda c: c.run("small-step", fmus=_corrupt(c, "resources/Plant.ssv")),
+     "testbed.ssp: its member resources/Plant.ssv is corrupt"),
+    ("ssp-corrupt-fmu", lambda c: c.run("small-step", fmus=_corrupt(c, "resources/Backlash.fmu")),
+     "testbed.ssp: its member resources/Backlash.fmu is corrupt"),
     ("ssp-connection-to-nothing", lambda c: c.run("small-step", fmus=c.package(
         lambda n, d: d.replace(b'endElement="RateLoop" endConnector="rate_command"',
                                b'endElement="RateLop" endConnector="rate_command"') if n == "SystemStructure.ssd" else d)),
@@ -290,6 +304,17 @@ CASES = [
      "no design to change for LQGRateLoop: allowed: the designed FMUs of the package (none)"),
     ("derive-set-unknown", lambda c: ("system", [str(c.ssp), str(c.tmp / "d.ssp"), "--set", "Plant.kk=1"]),
      "unknown parameter 'kk' of Plant"),
+    ("derive-destination-in-a-missing-folder", lambda c: ("system", [str(c.ssp), str(c.tmp / "nowhere" / "deeper" /
+                                                                                "d.ssp")]),
+     "/nowhere/deeper does not exist; allowed: a package file in an existing folder"),
+    ("derive-destination-in-a-file", lambda c: ("system", [str(c.ssp), c.file("blocker", "x") + "/d.ssp"]),
+     "blocker is a file, not a folder; allowed: a package file in an existing folder"),
+    ("derive-destination-a-folder", lambda c: ("system", [str(c.ssp), str(Path(c.file("outside/keep.txt", "x")).parent),
+                                                         "--force"]),
+     "outside is a folder; allowed: a package file to write (e.g. "),
+    ("derive-corrupt-fmu", lambda c: ("system", [str(Path(_corrupt(c, "resources/Plant.fmu")) / "testbed.ssp"),
+                                                 str(c.tmp / "d.ssp")]),
+     "testbed.ssp: its member resources/Plant.fmu is corrupt"),
     # ---------------------------------------------------------------- sweep specifications
     ("sweep-unknown-parameter", lambda c: ["--fmus", str(c.fmus_dir), "sweep", "--scenario", "small-step", "--grid",
                                            "RateLoop.kk=1,2", "--out", str(c.out), "--serial"], "'kk'"),
@@ -320,6 +345,20 @@ CASES = [
     ("sweep-unknown-scenario", lambda c: ["--fmus", str(c.fmus_dir), "sweep", "--scenario", "huge-step", "--grid",
                                           "RateLoop.k_rate=1,2", "--out", str(c.out), "--serial"], "huge-step"),
 ]
+
+
+def _corrupt(c, member):
+    """A folder with a testbed.ssp whose ``member`` keeps its name and sizes, its compressed data made
+    invalid (a deflate block of the reserved type): reading it fails in zlib."""
+    with zipfile.ZipFile(c.ssp) as z:
+        info = z.getinfo(member)
+    assert info.compress_type == zipfile.ZIP_DEFLATED
+    data = bytearray(c.ssp.read_bytes())
+    header = info.header_offset
+    start = header + 30 + int.from_bytes(data[header + 26:header + 28], "little") + \
+        int.from_bytes(data[header + 28:header + 30], "little")
+    data[start:start + 8] = b"\xff" * 8
+    return str(Path(c.file("corrupt/testbed.ssp", bytes(data))).parent)
 
 
 def _truncated_fmus(c):

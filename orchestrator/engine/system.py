@@ -42,10 +42,12 @@ Jacobi-stable LQG (components.cores.parameters.JACOBI_STABLE_LQG, docs/LQG.md).
 """
 
 import argparse
+import contextlib
 import math
 import sys
 import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -61,7 +63,7 @@ from antenna_testbed.components.fmu.build import (
     fmu_sources_digest,
     sources_digest,
 )
-from antenna_testbed.orchestrator.engine.errors import SystemFileError, TestbedError, UsageError
+from antenna_testbed.orchestrator.engine.errors import ExportError, SystemFileError, TestbedError, UsageError
 from antenna_testbed.orchestrator.engine.export import _temporary
 from antenna_testbed.orchestrator.engine.options import parse_sets
 
@@ -365,7 +367,12 @@ def write_ssp(system, fmu_files, path):
     path = Path(path)
     mds = {c: read_model_description(str(fmu_files[c])) for c in system.components}
 
-    tmp = _temporary(path)
+    check_destination(path)
+    try:
+        tmp = _temporary(path)
+    except OSError as err:           # a folder without write access
+        raise ExportError(f"{path} cannot be written: {err.strerror or err}; allowed: a package file in a folder "
+                          f"with write access") from None
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("SystemStructure.ssd", _xml_bytes(ssd_xml(system, mds)))
@@ -382,7 +389,11 @@ def write_ssp(system, fmu_files, path):
                         comp, system.parameters.get(comp) or {}, system.parameter_set, starts, units,
                         {u.name: u for u in mds[comp].unitDefinitions})))
             z.writestr(OSP_CONFIG, _xml_bytes(osp_config_xml(system, mds)))
-        tmp.replace(path)
+        try:
+            tmp.replace(path)
+        except OSError as err:       # a folder made where the package goes since the check
+            raise ExportError(f"{path} cannot be written: {err.strerror or err}; allowed: a package file to "
+                              f"write") from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -422,11 +433,11 @@ def derive_ssp(src, dest, overrides=None, name=None, start_values=None, designs=
         with zipfile.ZipFile(src) as z:
             fmus = {}
             for comp, source in system.components.items():
-                fmus[comp] = Path(z.extract(source, tmp))
+                fmus[comp] = Path(_extract(z, src, source, tmp))
         if designs:
             for model, design in designs.items():
                 # the FMU's own binaries (the same for every build of this project) serve the rebuilt one
-                with zipfile.ZipFile(fmus[model]) as z:
+                with _member(src, system.components[model]), zipfile.ZipFile(fmus[model]) as z:
                     binaries = {platform: Path(z.extract(f"binaries/{platform}/{model}{suffix}", Path(tmp) / "bin"))
                                 for platform, (_, suffix, _) in TARGETS.items()
                                 if f"binaries/{platform}/{model}{suffix}" in z.namelist()}
@@ -438,6 +449,50 @@ def derive_ssp(src, dest, overrides=None, name=None, start_values=None, designs=
 
 
 # ---------------------------------------------------------------- reading
+CORRUPT = (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError)
+"""What reading a member of a zip file raises when its data is corrupt (a bad CRC, a broken deflate
+stream, data that ends early) or in a compression this Python cannot read."""
+
+
+@contextlib.contextmanager
+def _member(path, name):
+    """Reading the member ``name`` of the package ``path``: SystemFileError naming both when its data
+    cannot be read."""
+    try:
+        yield
+    except CORRUPT as err:
+        raise SystemFileError(f"{path}: its member {_shown(name)} is corrupt ({' '.join(str(err).split())}); "
+                              f"allowed: a package as 'testbed build' writes it (rebuild it)") from None
+
+
+def _read(z, path, name):
+    """The bytes of the member ``name`` of the open package ``z`` (the file ``path``)."""
+    with _member(path, name):
+        return z.read(name)
+
+
+def _extract(z, path, name, folder):
+    """The member ``name`` of the open package ``z`` (the file ``path``) extracted into ``folder``."""
+    with _member(path, name):
+        return z.extract(name, folder)
+
+
+def _tag(element):
+    """An element's tag as the SSP files write it: ``ssv:ParameterSet``, or as it is in another namespace."""
+    uri, brace, local = element.tag.rpartition("}")
+    prefix = next((p for p, u in NS.items() if u == uri[1:]), None) if brace else None
+    return _shown(f"{prefix}:{local}" if prefix else element.tag)
+
+
+def _given(el):
+    """An SSV parameter's value as its file gives it, for a message: ``'1.2'``, ``'1.4' deg/s``."""
+    v = next((v for v in el if v.tag.startswith(f"{{{NS['ssv']}}}")), None)
+    if v is None:
+        return "no value"
+    unit = v.get("unit")
+    return repr(v.get("value")) + (f" {_shown(unit)}" if unit and unit != "1" else "")
+
+
 def _value(el, where):
     """The value of an SSV parameter element; SystemFileError naming ``where`` if it is not one."""
     for tag in ("Real", "Integer", "Boolean"):
@@ -493,7 +548,7 @@ def read_ssp(path):
         raise SystemFileError(f"system file {path} not found; run 'testbed build' to create it")
     try:
         with zipfile.ZipFile(path) as z:
-            ssd = ET.fromstring(z.read("SystemStructure.ssd"))
+            ssd = ET.fromstring(_read(z, path, "SystemStructure.ssd"))
             sysel = ssd.find("ssd:System", NS)
             components, params, starts = {}, {}, {}
             units = {}          # (component, connector) -> unit of its ssc:Real
@@ -528,11 +583,21 @@ def read_ssp(path):
                     if src and not _inside(src):
                         raise SystemFileError(f"{path}: the parameter set of {_shown(name)} is {src!r}, which is not a "
                                               f"path inside the package")
-                    ps = ET.fromstring(z.read(src)) if src else b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
-                    set_name = ps.get("name") or set_name
+                    ps = ET.fromstring(_read(z, path, src)) if src else \
+                        b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
                     file = f"{path}:{_shown(src)}" if src else f"{path} ({_shown(name)})"
+                    if ps is not None and ps.tag != _q("ssv", "ParameterSet"):
+                        raise SystemFileError(f"{file}: the root element is {_tag(ps)}, not ssv:ParameterSet; allowed: "
+                                              f"an SSV parameter set (ssv:ParameterSet of {NS['ssv']})")
+                    set_name = ps.get("name") or set_name
+                    given = {}      # name -> the first element that gives it
                     for p in ps.findall("ssv:Parameters/ssv:Parameter", NS):
                         pname = p.get("name")
+                        if pname in given:
+                            raise SystemFileError(f"{file}: parameter {pname!r} is given twice, "
+                                                  f"{_given(given[pname])} and {_given(p)}; allowed: one value of "
+                                                  f"each parameter in a set")
+                        given[pname] = p
                         value = _value(p, file)
                         # names of the parameter table are parameters; others are start values of inputs
                         if table and pname in table:
@@ -784,7 +849,7 @@ def _parse_starts(src, items):
             raise UsageError(f"--start {item!r}: unknown component {comp!r}; "
                                   f"allowed: {', '.join(system.components)}")
         with zipfile.ZipFile(src) as z, tempfile.TemporaryDirectory() as tmp:
-            md = read_model_description(z.extract(system.components[comp], tmp))
+            md = read_model_description(_extract(z, src, system.components[comp], tmp))
         inputs = {v.name: v for v in md.modelVariables if v.causality == "input"}
         if name not in inputs:
             raise UsageError(f"--start {item!r}: {comp} has no input {name!r}; allowed: {', '.join(inputs)}")
@@ -805,7 +870,7 @@ def stale_fmus(ssp):
     stale = []
     with zipfile.ZipFile(ssp) as z:
         for comp, source in system.components.items():
-            if comp in MODELS and fmu_sources_digest(z.read(source)) != sources_digest(comp):
+            if comp in MODELS and fmu_sources_digest(_read(z, ssp, source)) != sources_digest(comp):
                 stale.append(comp)
     return stale
 
@@ -818,6 +883,19 @@ def warn_if_stale(ssp):
         sys.stderr.write(f"testbed: warning: {', '.join(stale)} in {ssp} carry other code than this checkout; "
                          f"the run uses the FMUs as packaged (run 'testbed build' to rebuild them)\n")
     return stale
+
+
+def check_destination(dest):
+    """ExportError naming ``dest`` unless a package file can be written there: not a folder, in a folder
+    that exists."""
+    dest = Path(dest)
+    if dest.is_dir():
+        raise ExportError(f"{dest} is a folder; allowed: a package file to write (e.g. {dest / 'testbed.ssp'})")
+    folder = dest.parent
+    if not folder.is_dir():
+        what = "is a file, not a folder" if folder.exists() else "does not exist"
+        raise ExportError(f"{dest} cannot be written: its folder {folder} {what}; allowed: a package file in an "
+                          f"existing folder")
 
 
 def main(argv=None):
@@ -837,6 +915,7 @@ def main(argv=None):
     ap.add_argument("--force", action="store_true", help="overwrite DEST if it exists")
     args = ap.parse_args(argv)
     try:
+        check_destination(args.dest)
         if Path(args.dest).exists() and not args.force:
             raise SystemFileError(f"{args.dest} already exists; pass --force to overwrite it")
         if Path(args.dest).resolve() == Path(args.src).resolve():
