@@ -1,14 +1,16 @@
 """The figures that matter of one run: what ``testbed run`` prints at its end and the API's
 ``Run.figures()`` returns.
 
-A step: settling time into the 2 % band and into one encoder count (true antenna position),
-overshoot, final error. A ramp (rate offset) or a command file: the largest error and the
-steady-state error over the last 2 s. A scenario with an error window (wind-gusts: the position
-held in gusts): the largest error, and the RMS, peak and mean servo error (command - true
-position) from the window's start on. Every run: the peak antenna rate and acceleration against
-the limits ``v_max`` and ``a_max`` (the acceleration as the backward difference of the sampled
-rate, as the controllers form it). Angles in degrees (mdeg for errors), as the result files hold
-them.
+A step: settling time into the 2 % band of the true antenna position (``Plant.antenna_position``)
+and of the encoder reading (``Plant.encoder_position``), settling into one encoder count (true
+position), overshoot, final error. A band never reached for good is ``math.inf`` (a ``Never``,
+with the reason when it is the encoder's count: a count wider than the band). A ramp (rate
+offset) or a command file: the largest error and the steady-state error over the last 2 s. A
+scenario with an error window (wind-gusts: the position held in gusts): the largest error, and
+the RMS, peak and mean servo error (command - true position) from the window's start on. Every
+run: the peak antenna rate and acceleration against the limits ``v_max`` and ``a_max`` (the
+acceleration as the backward difference of the sampled rate, as the controllers form it). Angles
+in degrees (mdeg for errors), as the result files hold them.
 
 ``FigureStream`` takes the record a chunk at a time, as the master streams it to a file, and
 keeps a few numbers only: the figures of a run of any length cost no memory. The definitions
@@ -28,6 +30,23 @@ from antenna_testbed.orchestrator.studies import analysis
 STEADY_WINDOW = 2.0   # s at the end of a ramp over which the steady-state error is taken
 BAND = 0.02           # the settling band, a fraction of the step (docs/PAPER_NOTES.md)
 POSITION, RATE = "Plant.antenna_position", "Plant.antenna_rate"
+ENCODER = "Plant.encoder_position"
+
+
+class Never(float):
+    """A settling time never reached (``math.inf``, equal to it), with the reason when one is known:
+    ``text`` prints it."""
+
+    def __new__(cls, reason=""):
+        self = super().__new__(cls, math.inf)
+        self.reason = reason
+        return self
+
+    def __getnewargs__(self):
+        return (self.reason,)
+
+    def __repr__(self):
+        return f"Never({self.reason!r})" if self.reason else "Never()"
 
 
 def step_metrics(t, y, step, count=None):
@@ -109,6 +128,8 @@ class FigureStream:
         self.v_max, self.a_max = pc["v_max"] / DEG, pc["a_max"] / DEG
         self.count = parameters.with_defaults("Plant", params.get("Plant", {}))["encoder_resolution"] / DEG
         self.position = scenario.input.endswith("position_command")
+        # the encoder reading differs from the true position only with a count
+        self.i_enc = columns.index(ENCODER) if ENCODER in columns and self.count > 0 else None
         self.step = scenario.step / DEG
         self.stop = scenario.stop_time if stop_time is None else stop_time
         self.n, self.t0, self.t_last = 0, 0.0, 0.0
@@ -120,6 +141,8 @@ class FigureStream:
         self.window = getattr(scenario, "error_window", None)
         self.window_n, self.window_sq, self.window_sum, self.window_peak = 0, _ExactSum(), _ExactSum(), 0.0
         self.bands = None
+        self.band = 0.0                  # the 2 % band's half-width, deg
+        self.encoder_band = None
 
     def write(self, time, data, driven):
         if not len(time):
@@ -130,9 +153,11 @@ class FigureStream:
         if self.n == 0:
             self.t0 = float(t[0])
             if self.position and self.step:
-                size = abs(self.step - y[0])
-                self.bands = [_Settling(self.step, BAND * size)] + ([_Settling(self.step, self.count)]
-                                                                    if self.count > 0 else [])
+                self.band = BAND * abs(self.step - y[0])
+                self.bands = [_Settling(self.step, self.band)] + ([_Settling(self.step, self.count)]
+                                                                  if self.count > 0 else [])
+                if self.i_enc is not None:
+                    self.encoder_band = _Settling(self.step, self.band)
         self.rate_peak = max(self.rate_peak, float(np.max(np.abs(rate))))
         if self.last_rate is None:       # the record starts at rest (analysis.derivative, initial=0)
             acc = np.diff(rate) / np.diff(t)
@@ -147,6 +172,8 @@ class FigureStream:
         if self.bands:
             for band in self.bands:
                 band.add(t, y)
+            if self.encoder_band is not None:
+                self.encoder_band.add(t, data[:, self.i_enc] / DEG)
             self.beyond = max(self.beyond, float(np.max(math.copysign(1.0, self.step) * (y - self.step))))
         elif self.scenario.input in driven:
             error = 1e3 * (np.asarray(driven[self.scenario.input]) / DEG - y)
@@ -162,13 +189,32 @@ class FigureStream:
                     self.window_sum.add(inside)
                     self.window_peak = max(self.window_peak, float(np.max(np.abs(inside))))
 
+    def _settling(self, band, encoder=False):
+        """The settling time of ``band`` from the run's start, a ``Never`` with its reason if it never holds."""
+        value = band.value(self.t0)
+        if not math.isinf(value):
+            return value
+        count, half = 1e3 * self.count, 1e3 * self.band
+        if self.count <= 2 * self.band:
+            return Never()
+        where = f"the whole 2 % band, ±{half:.3g} mdeg"
+        if encoder:
+            nearest = self.count * math.floor(self.step / self.count + 0.5)
+            if abs(nearest - self.step) > self.band:
+                return Never(f"its count, {count:g} mdeg, is wider than {where}, and no reading falls inside it")
+            return Never()
+        return Never(f"one encoder count, {count:g} mdeg, is wider than {where}; the loop, closed on the encoder, "
+                     f"holds the true position only to within half a count")
+
     def figures(self):
         """[(label, value, unit), ...] of what was written so far ([] before any sample)."""
         if not self.n:
             return []
         out = []
         if self.bands:
-            out.append(("settling time, 2 % band", self.bands[0].value(self.t0), "s"))
+            out.append(("settling time, 2 % band", self._settling(self.bands[0]), "s"))
+            if self.encoder_band is not None:
+                out.append(("settling time, 2 % band, encoder reading", self._settling(self.encoder_band, True), "s"))
             if len(self.bands) > 1:
                 out.append((f"within one encoder count ({self.count:g} deg) from", self.bands[1].value(self.t0), "s"))
             out.append(("overshoot", 1e3 * max(0.0, self.beyond), "mdeg"))
@@ -200,11 +246,15 @@ def run_figures(result, scenario, params=None):
 
 
 def text(figures):
-    """The figures as lines for a terminal: 'never' for a band never reached for good."""
+    """The figures as lines for a terminal: 'never' for a band never reached for good, with the reason
+    when one is known (a ``Never``'s)."""
     lines = []
     width = max((len(label) for label, _, _ in figures), default=0)
     for label, value, unit in figures:
-        shown = ("never (does not stay inside it)" if isinstance(value, float) and math.isinf(value)
-                 else f"{float(value):.4g} {unit}")
+        if isinstance(value, float) and math.isinf(value):
+            reason = getattr(value, "reason", "")
+            shown = f"never: {reason}" if reason else "never (does not stay inside it)"
+        else:
+            shown = f"{float(value):.4g} {unit}"
         lines.append(f"  {label:<{width}}  {shown}")
     return lines

@@ -37,6 +37,11 @@ def test_streamed_figures_are_the_analysis_of_the_whole_record(ssp, name, params
     if s.step:
         step = s.step / DEG
         assert got["settling time, 2 % band"] == analysis.settling_time(t, y, step, 0.02)
+        if params.get("Plant", {}).get("encoder_resolution", 1) != 0.0:
+            encoder = result["Plant.encoder_position"] / DEG
+            assert got["settling time, 2 % band, encoder reading"] == analysis.settling_time(t, encoder, step, 0.02)
+        else:                                                         # the reading is the true position
+            assert "settling time, 2 % band, encoder reading" not in got
         assert got["overshoot"] == pytest.approx(1e3 * step * analysis.overshoot(t, y, step), abs=1e-12)
         assert got["final error"] == pytest.approx(1e3 * (y[-1] - step), rel=1e-12)
         if params.get("Plant", {}).get("encoder_resolution", 1) != 0.0:
@@ -51,10 +56,39 @@ def test_streamed_figures_are_the_analysis_of_the_whole_record(ssp, name, params
 
 
 def test_a_small_step_with_the_encoder_never_settles_into_the_2_percent_band(ssp):
+    """The 20 mdeg step's 2 % band (±0.4 mdeg) is narrower than one 2.5 mdeg encoder count: the true
+    position never settles in it, and the line says why; the encoder reading, a whole count at 20 mdeg,
+    settles, on a line of its own."""
+    import pickle
+
     result, s = record(ssp, "small-step")
-    got = dict((label, value) for label, value, _ in figures.run_figures(result, s))
+    whole = figures.run_figures(result, s)
+    got = dict((label, value) for label, value, _ in whole)
     assert got["settling time, 2 % band"] == float("inf")
-    assert "never (does not stay inside it)" in "\n".join(figures.text(figures.run_figures(result, s)))
+    assert pickle.loads(pickle.dumps(got["settling time, 2 % band"])).reason == got["settling time, 2 % band"].reason
+    lines = figures.text(whole)
+    line = next(x for x in lines if "settling time, 2 % band " in x)
+    assert "never: one encoder count, 2.5 mdeg, is wider than the whole 2 % band, ±0.4 mdeg" in line
+    assert "true position" in line and "(does not stay inside it)" not in line
+    encoder = result["Plant.encoder_position"] / DEG
+    reading = got["settling time, 2 % band, encoder reading"]
+    assert reading == analysis.settling_time(result.time, encoder, 0.02, 0.02) and 1.0 < reading < 3.0
+    assert any(x.split()[-2:] == [f"{reading:.4g}", "s"] for x in lines if "encoder reading" in x)
+
+
+def test_a_step_between_encoder_counts_never_settles_in_the_encoder_reading(ssp):
+    """21 mdeg lies between the readings 20 and 22.5 mdeg, both outside its 2 % band (±0.42 mdeg): the
+    encoder reading can never settle in it, and its line says so."""
+    s = scenarios.step("step-21", 0.021, 3.0, "a 21 mdeg position step")
+    with Master(ssp, {}) as m:
+        result = m.run(s.stop_time, s.inputs())
+    whole = figures.run_figures(result, s)
+    assert streamed(result, s, {}, 7) == whole
+    got = dict((label, value) for label, value, _ in whole)
+    assert got["settling time, 2 % band, encoder reading"] == float("inf")
+    line = next(x for x in figures.text(whole) if "encoder reading" in x)
+    assert ("never: its count, 2.5 mdeg, is wider than the whole 2 % band, ±0.42 mdeg, and no reading falls "
+            "inside it") in line
 
 
 @pytest.mark.parametrize("package", ["testbed-lqg.ssp", "testbed.ssp"])
