@@ -329,6 +329,10 @@ CASES = [
     ("sweep-command-file-nul", lambda c: ["--fmus", str(c.fmus_dir), "sweep", c.file(
         "nul.toml", 'scenario = "command"\ncommand_file = "a\\u0000b"\n'), "--out", str(c.out), "--serial"],
      "holds a NUL character"),
+    ("sweep-command-file-option-nul", lambda c: ["--fmus", str(c.fmus_dir), "sweep", "--scenario", "command",
+                                                 "--command-file", "a\0b", "--grid", "RateLoop.k_rate=1,2", "--out",
+                                                 str(c.out), "--serial"],
+     "--command-file 'a\\x00b' holds a NUL character; allowed: a file name"),
     ("sweep-spec-nested-too-deep", lambda c: ["--fmus", str(c.fmus_dir), "sweep", c.file(
         "deep.toml", "stop_time = " + "[" * 3000 + "]" * 3000 + "\n"), "--out", str(c.out), "--serial"],
      "is nested too deep to be read"),
@@ -344,6 +348,17 @@ CASES = [
      "scenario = 'wind-gusts' is not allowed in a sweep"),
     ("sweep-unknown-scenario", lambda c: ["--fmus", str(c.fmus_dir), "sweep", "--scenario", "huge-step", "--grid",
                                           "RateLoop.k_rate=1,2", "--out", str(c.out), "--serial"], "huge-step"),
+    ("sweep-stop-time-off-the-step", lambda c: ["--fmus", str(c.fmus_dir), "sweep", "--scenario", "small-step", "--grid",
+                                                "RateLoop.k_rate=1,2", "--stop-time", "0.0123", "--out", str(c.out),
+                                                "--serial"],
+     "--stop-time 0.0123 s must be a positive whole multiple of the 0.005 s step; allowed: 0.005 to 86400 s"),
+    ("sweep-spec-stop-time-off-the-step", lambda c: ["--fmus", str(c.fmus_dir), "sweep", c.file(
+        "off.toml", 'scenario = "small-step"\nstop_time = 0.0123\n[grid]\n"RateLoop.k_rate" = [1.0]\n'), "--out",
+        str(c.out), "--serial"],
+     "off.toml: stop_time = 0.0123 s must be a positive whole multiple of the 0.005 s step; allowed: 0.005 to 86400 s"),
+    ("sweep-scheduler-empty", lambda c: ["--fmus", str(c.fmus_dir), "sweep", "--scenario", "small-step", "--grid",
+                                         "RateLoop.k_rate=1,2", "--out", str(c.out), "--scheduler", ""],
+     "--scheduler '' is not a Dask scheduler address; allowed: tcp://HOST:PORT"),
 ]
 
 

@@ -131,15 +131,17 @@ def report_failures(sweep, results):
 def check_options(args):
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers} is not allowed; allowed: 1 or more")
-    if args.serial and args.scheduler:
+    # an empty --scheduler '' is an address given (and refused), not the local cluster
+    scheduler = args.scheduler is not None
+    if args.serial and scheduler:
         raise UsageError("--serial and --scheduler exclude each other; allowed: one of them")
-    if args.workers is not None and (args.serial or args.scheduler):
+    if args.workers is not None and (args.serial or scheduler):
         raise UsageError(f"--workers {args.workers} with {'--serial' if args.serial else '--scheduler'}: "
                          "allowed: --workers only for the local cluster")
     if not (math.isfinite(args.connect_timeout) and args.connect_timeout > 0):
         raise UsageError(f"--connect-timeout {args.connect_timeout:g} is not allowed; allowed: a positive "
                          "number of seconds")
-    if args.scheduler:
+    if scheduler:
         parse_address(args.scheduler)
     if args.resume and args.force:
         raise UsageError("--resume and --force exclude each other; allowed: --resume to finish a sweep, "
@@ -151,7 +153,7 @@ def cmd_sweep(args):
     spec, where = spec_from_args(args)
     sweep = Sweep(spec, fmus=args.fmus, out=args.out, parquet=args.parquet, series=args.series, where=where)
     sweep.connect_timeout = args.connect_timeout
-    executor = "serial" if args.serial else ("scheduler" if args.scheduler else "local")
+    executor = "serial" if args.serial else ("scheduler" if args.scheduler is not None else "local")
     progress = None if args.quiet else SweepProgress(sweep)
     try:
         results = sweep.run(executor, workers=args.workers, scheduler=args.scheduler, force=args.force,

@@ -107,6 +107,34 @@ def test_option_errors_are_usage_errors_naming_the_option(parse, item, fragment)
     assert fragment in str(err.value)
 
 
+def test_a_stop_time_is_a_whole_number_of_steps_in_a_spec_and_an_option(fmus_dir, tmp_path, capsys):
+    spec = {"scenario": "small-step", "grid": {"RateLoop.k_rate": [1.0]}}
+    for stop in (0.0123, 0.0051, 1.0000001):
+        with pytest.raises(InputFileError, match=rf"stop_time = {stop!r} s must be a positive whole multiple of the "
+                                                 r"0.005 s step; allowed: 0.005 to 86400 s"):
+            build(dict(spec, stop_time=stop))
+    for stop, samples in ((0.1, 21), (0.3, 61), (1, 201), (2.345, 470)):       # 0.1 / 0.005 is 20.000000000000004
+        plan, _, _ = build(dict(spec, stop_time=stop))
+        assert len(plan["samples"]) == samples and plan["stop"] == pytest.approx(stop)
+    code = sweep_cli(fmus_dir, "--scenario", "small-step", "--grid", "RateLoop.k_rate=1", "--stop-time", "0.0123",
+                     "--out", tmp_path, "--serial")
+    assert code == 2
+    assert "--stop-time 0.0123 s must be a positive whole multiple of the 0.005 s step" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_an_empty_scheduler_address_is_refused_not_a_local_cluster(fmus_dir, tmp_path, capsys):
+    for address in ("", "  "):
+        code = sweep_cli(fmus_dir, "--scenario", "small-step", "--grid", "RateLoop.k_rate=1", "--stop-time", "0.1",
+                         "--out", tmp_path, "--scheduler", address)
+        assert code == 2
+        assert f"--scheduler {address!r} is not a Dask scheduler address" in capsys.readouterr().err
+    code = sweep_cli(fmus_dir, "--scenario", "small-step", "--grid", "RateLoop.k_rate=1", "--out", tmp_path,
+                     "--scheduler", "", "--serial")
+    assert code == 2 and "--serial and --scheduler exclude each other" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
 def test_a_random_sample_is_reproducible_from_its_seed():
     spec = {"scenario": "small-step", "random": {"samples": 50, "seed": 7, "parameters": {
         "PositionController.tau_ff": {"min": 0.005, "max": 0.02},

@@ -300,12 +300,27 @@ def time_plan(spec, src):
     stop = s.stop_time if stop is None else _number(stop, "stop_time", src, minimum=H, maximum=MAX_STOP_TIME)
     if stop > MAX_STOP_TIME:
         raise src.error(f"stop_time = {stop:g} is not allowed; allowed: {H:g} to {MAX_STOP_TIME:g} s")
+    if spec.get("stop_time") is not None and not whole_steps(stop):
+        raise src.error(_off_the_step("stop_time =", stop))
     t = np.arange(int(round(stop / H)) + 1) * H
     inputs = {key: np.asarray(signal(t), dtype=float) for key, signal in s.inputs().items()}
     # the scenario's own parameter values (e.g. the CPP off) under the sweep's fixed and run values
     return {"kind": "time", "scenario": s.name, "input": s.input, "inputs": inputs, "columns": s.columns(),
             "params": {c: dict(v) for c, v in s.params.items()}, "disconnect": [list(c) for c in s.disconnect],
             "stop": float((len(t) - 1) * H), "samples": inputs[s.input], "step": s.step}
+
+
+def whole_steps(stop):
+    """True when ``stop`` (s) is a whole number of 5 ms steps, as a run's master takes it
+    (orchestrator.engine.master.record._steps): a sweep's runs stop on the step, and its table
+    records the stop time they ran to."""
+    n = round(stop / H)
+    return n >= 1 and abs(n * H - stop) <= 1e-9 * max(1.0, stop)
+
+
+def _off_the_step(what, stop):
+    return (f"{what} {stop!r} s must be a positive whole multiple of the {H:g} s step; allowed: {H:g} to "
+            f"{MAX_STOP_TIME:g} s")
 
 
 def check_name(name, src):
@@ -521,6 +536,8 @@ def spec_from_args(args):
     if args.stop_time is not None:
         if not (math.isfinite(args.stop_time) and H <= args.stop_time <= MAX_STOP_TIME):
             raise UsageError(f"--stop-time {args.stop_time:g} is not allowed; allowed: {H:g} to {MAX_STOP_TIME:g} s")
+        if not whole_steps(args.stop_time):
+            raise UsageError(_off_the_step("--stop-time", args.stop_time))
         spec["stop_time"] = args.stop_time
     for option in ("master", "name"):
         if getattr(args, option) is not None:
@@ -528,6 +545,8 @@ def spec_from_args(args):
     if args.name is not None:
         check_name(args.name, Source("--name", UsageError))
     if args.command_file:
+        if "\0" in args.command_file:
+            raise UsageError(f"--command-file {args.command_file!r} holds a NUL character; allowed: a file name")
         spec["command_file"] = str(Path(args.command_file).resolve())
     if args.set:
         fixed = dict(spec.get("set") or {})
