@@ -7,10 +7,16 @@ position), overshoot, final error. A band never reached for good is ``math.inf``
 with the reason when it is the encoder's count: a count wider than the band). A ramp (rate
 offset) or a command file: the largest error and the steady-state error over the last 2 s. A
 scenario with an error window (wind-gusts: the position held in gusts): the largest error, and
-the RMS, peak and mean servo error (command - true position) from the window's start on. Every
-run: the peak antenna rate and acceleration against the limits ``v_max`` and ``a_max`` (the
-acceleration as the backward difference of the sampled rate, as the controllers form it). Angles
-in degrees (mdeg for errors), as the result files hold them.
+the RMS, peak and mean servo error (command - true position) from the window's start on.
+
+Every run: the peak antenna rate and acceleration (the acceleration as the backward difference
+of the sampled rate, as the controllers form it). The limits ``v_max`` and ``a_max`` are those
+of the position controller's rate command (its rate and acceleration limiters, after the CPP):
+a run driven by the position command gives the peak of that command (``PositionController.
+rate_command``) and of its backward difference against them, and names them beside the antenna's
+peaks only when nothing but the command moves the antenna (no wind, no disturbance torque);
+in gusts the antenna's acceleration is the wind's, not the command's. Angles in degrees (mdeg
+for errors), as the result files hold them.
 
 ``FigureStream`` takes the record a chunk at a time, as the master streams it to a file, and
 keeps a few numbers only: the figures of a run of any length cost no memory. The definitions
@@ -31,6 +37,7 @@ STEADY_WINDOW = 2.0   # s at the end of a ramp over which the steady-state error
 BAND = 0.02           # the settling band, a fraction of the step (docs/PAPER_NOTES.md)
 POSITION, RATE = "Plant.antenna_position", "Plant.antenna_rate"
 ENCODER = "Plant.encoder_position"
+COMMAND = "PositionController.rate_command"   # the rate command after the CPP and the limiters
 
 
 class Never(float):
@@ -86,6 +93,25 @@ class _Settling:
         return math.inf if self.outside_last else self.time - t0
 
 
+class _Peaks:
+    """The largest |x| and |backward difference of x| of a sampled signal, a chunk at a time: the record
+    starts at rest (analysis.derivative, initial=0), so the first sample has no difference of its own."""
+
+    def __init__(self):
+        self.value = self.slope = 0.0
+        self.last = None                 # (t, x) of the last sample seen
+
+    def add(self, t, x):
+        if self.last is None:
+            slope = np.diff(x) / np.diff(t)
+        else:                            # the backward difference across the chunks' seam
+            slope = np.diff(np.concatenate([[self.last[1]], x])) / np.diff(np.concatenate([[self.last[0]], t]))
+        self.value = max(self.value, float(np.max(np.abs(x))))
+        if len(slope):
+            self.slope = max(self.slope, float(np.max(np.abs(slope))))
+        self.last = (float(t[-1]), float(x[-1]))
+
+
 class _ExactSum:
     """A sum of floats kept exact as they come, a chunk at a time (Shewchuk's partials, as math.fsum keeps
     them): ``value()`` is the correctly rounded sum of every value added, however they were chunked."""
@@ -128,13 +154,17 @@ class FigureStream:
         self.v_max, self.a_max = pc["v_max"] / DEG, pc["a_max"] / DEG
         self.count = parameters.with_defaults("Plant", params.get("Plant", {}))["encoder_resolution"] / DEG
         self.position = scenario.input.endswith("position_command")
-        # the encoder reading differs from the true position only with a count
+        # the encoder reading differs from the true position only with a count; the rate command is the
+        # limited one only while the position controller drives the rate loop
         self.i_enc = columns.index(ENCODER) if ENCODER in columns and self.count > 0 else None
+        self.i_cmd = columns.index(COMMAND) if COMMAND in columns and self.position else None
+        # nothing but the command moves the antenna: no wind (a Wind FMU's or a core's), no driven torque
+        self.command_only = self.position and not (scenario.wind or scenario.extra or
+                                                   any(c.startswith("Wind.") for c in columns))
         self.step = scenario.step / DEG
         self.stop = scenario.stop_time if stop_time is None else stop_time
         self.n, self.t0, self.t_last = 0, 0.0, 0.0
-        self.rate_peak = self.acc_peak = 0.0
-        self.last_rate = None
+        self.antenna, self.command = _Peaks(), _Peaks()
         self.y_last = math.nan
         self.beyond = -math.inf          # max of sign(step) (y - step)
         self.error_peak = self.steady_peak = 0.0
@@ -158,14 +188,10 @@ class FigureStream:
                                                                   if self.count > 0 else [])
                 if self.i_enc is not None:
                     self.encoder_band = _Settling(self.step, self.band)
-        self.rate_peak = max(self.rate_peak, float(np.max(np.abs(rate))))
-        if self.last_rate is None:       # the record starts at rest (analysis.derivative, initial=0)
-            acc = np.diff(rate) / np.diff(t)
-        else:                            # the backward difference across the chunks' seam
-            acc = np.diff(np.concatenate([[self.last_rate], rate])) / np.diff(np.concatenate([[self.t_last], t]))
-        if len(acc):
-            self.acc_peak = max(self.acc_peak, float(np.max(np.abs(acc))))
-        self.last_rate, self.t_last, self.y_last = float(rate[-1]), float(t[-1]), float(y[-1])
+        self.antenna.add(t, rate)
+        if self.i_cmd is not None:
+            self.command.add(t, data[:, self.i_cmd] / DEG)
+        self.t_last, self.y_last = float(t[-1]), float(y[-1])
         self.n += len(t)
         if not self.position:
             return
@@ -230,9 +256,15 @@ class FigureStream:
                     out.append((f"mean servo error {after}", self.window_sum.value() / self.window_n, "mdeg"))
             elif self.t_last > 2 * STEADY_WINDOW:
                 out.append((f"steady-state error, last {STEADY_WINDOW:g} s", self.steady_peak, "mdeg"))
-        out.append((f"peak antenna rate (limit {self.v_max:g} deg/s)", self.rate_peak, "deg/s"))
+        rate_limit, acc_limit = f" (limit {self.v_max:g} deg/s)", f" (limit {self.a_max:g} deg/s^2)"
+        out.append(("peak antenna rate" + (rate_limit if self.command_only else ""), self.antenna.value, "deg/s"))
         if self.n > 1:
-            out.append((f"peak antenna acceleration (limit {self.a_max:g} deg/s^2)", self.acc_peak, "deg/s^2"))
+            out.append(("peak antenna acceleration" + (acc_limit if self.command_only else ""), self.antenna.slope,
+                        "deg/s^2"))
+        if self.i_cmd is not None:
+            out.append(("peak rate command" + rate_limit, self.command.value, "deg/s"))
+            if self.n > 1:
+                out.append(("peak acceleration of the rate command" + acc_limit, self.command.slope, "deg/s^2"))
         return out
 
 

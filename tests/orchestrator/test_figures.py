@@ -34,6 +34,13 @@ def test_streamed_figures_are_the_analysis_of_the_whole_record(ssp, name, params
     assert got["peak antenna rate"] == analysis.peak_abs(rate)
     assert got["peak antenna acceleration"] == pytest.approx(
         analysis.peak_abs(analysis.derivative(t, rate, initial=0.0)), rel=1e-12)
+    command = result["PositionController.rate_command"] / DEG        # the limited command: the limits are its
+    assert got["peak rate command"] == analysis.peak_abs(command) <= 1.4 * (1 + 1e-9)
+    assert got["peak acceleration of the rate command"] == pytest.approx(
+        analysis.peak_abs(analysis.derivative(t, command, initial=0.0)), rel=1e-12)
+    assert got["peak acceleration of the rate command"] <= 1.4 * (1 + 1e-9)
+    labels = [label for label, _, _ in whole]                       # nothing but the command moves the antenna
+    assert "peak antenna rate (limit 1.4 deg/s)" in labels and "peak antenna acceleration (limit 1.4 deg/s^2)" in labels
     if s.step:
         step = s.step / DEG
         assert got["settling time, 2 % band"] == analysis.settling_time(t, y, step, 0.02)
@@ -118,3 +125,12 @@ def test_a_hold_in_gusts_has_its_rms_peak_and_mean_servo_error_streamed(fmus_dir
     assert got["mean servo error after 10 s"] == pytest.approx(mean, rel=1e-9, abs=1e-15)
     assert got["RMS servo error after 10 s"] > 0.1            # the gusts move the antenna (mdeg)
     assert "steady-state error, last 2 s" not in got          # a hold in gusts has no steady state
+    # the gusts, not the command, accelerate the antenna: its peak stands alone, and the limits are those
+    # of the rate command, whose peaks are given against them
+    assert got["peak antenna acceleration"] > 1.4 and "peak antenna rate" in got
+    assert not any(label.startswith("peak antenna") and "limit" in label for label in got)
+    command = result["PositionController.rate_command"] / DEG
+    assert got["peak rate command (limit 1.4 deg/s)"] == analysis.peak_abs(command)
+    acc = got["peak acceleration of the rate command (limit 1.4 deg/s^2)"]
+    assert acc == pytest.approx(analysis.peak_abs(analysis.derivative(t, command, initial=0.0)), rel=1e-12)
+    assert acc <= 1.4 * (1 + 1e-9)
