@@ -22,6 +22,9 @@ with a message that names the bad value and what is allowed.
 """
 
 import math
+import numbers
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,11 +73,82 @@ class _Tee:
                       inputs)
 
 
+def _shown(value):
+    """A value as a message shows it, on one line: its repr, an integer of hundreds of digits by its
+    size, a long repr cut short."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool) and abs(int(value)) >= 10**30:
+        return f"{'-' if value < 0 else ''}(an integer of {len(str(abs(int(value))))} digits)"
+    text = repr(value).replace("\n", "\\n")
+    return text if len(text) <= 100 else text[:97] + "..."
+
+
+def _real(value):
+    """``value`` as a float when it is a real number (an int, a float, a NumPy scalar, a Fraction), else
+    None: a bool is no number of seconds, a text no number at all."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        return None
+    try:
+        if isinstance(value, np.floating) and value.dtype.itemsize < 8:
+            return float(str(value))     # np.float32(0.1) is the 0.1 it was written as, not 0.10000000149
+        return float(value)
+    except (OverflowError, TypeError, ValueError):      # an integer past a float's range
+        return None
+
+
+def _whole(value):
+    """``value`` as an int when it is a whole number (an int, a NumPy integer, a float such as 4.0), else None."""
+    x = _real(value)
+    return int(x) if x is not None and math.isfinite(x) and x.is_integer() else None
+
+
+def _path(value, what, allowed):
+    """``value`` as a Path when it is one (a str or an os.PathLike of a str); UsageError naming ``what``
+    otherwise (bytes, a number, a text with a NUL)."""
+    if isinstance(value, (str, os.PathLike)):
+        try:
+            text = os.fspath(value)
+        except TypeError:
+            text = None
+        if isinstance(text, str) and "\0" not in text:
+            return Path(text)
+    raise UsageError(f"{what} {_shown(value)} is not allowed; allowed: {allowed}")
+
+
+def _reals(value, what, allowed):
+    """A sequence of real numbers (a list, a tuple, a 1-D NumPy array) as a float array; UsageError naming
+    ``what`` otherwise (a text, Booleans, a single number, complex numbers)."""
+    bad = UsageError(f"{what} {_shown(value)} is not allowed; allowed: {allowed}")
+    if isinstance(value, (str, bytes, Mapping)):
+        raise bad
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError, OverflowError):     # ragged, or not a sequence numpy takes
+        raise bad from None
+    if array.ndim != 1:
+        raise bad
+    if array.dtype.kind == "O":
+        floats = [_real(v) for v in array]
+        if any(f is None for f in floats):
+            raise bad
+        return np.array(floats, dtype=float)
+    if array.dtype.kind not in "iuf":                  # Booleans, texts, complex numbers, dates
+        raise bad
+    return array.astype(float)
+
+
+PARAMS_ALLOWED = ("a dict of SI values, {'RateLoop.k_rate': 0.3} or {'RateLoop': {'k_rate': 0.3}} (None: the "
+                  "scenario's)")
+
+
 def nested(params):
     """``{"RateLoop.k_rate": 0.3}`` or ``{"RateLoop": {"k_rate": 0.3}}`` -> the second form, checked."""
+    if params is None:
+        return {}
+    if not isinstance(params, Mapping):
+        raise UsageError(f"params {_shown(params)} is not allowed; allowed: {PARAMS_ALLOWED}")
     out = {}
-    for key, value in (params or {}).items():
-        if isinstance(value, dict):
+    for key, value in params.items():
+        if isinstance(value, Mapping):
             for name, v in value.items():
                 out.setdefault(key, {})[name] = v
         elif isinstance(key, str) and "." in key:
@@ -100,8 +174,10 @@ def merged(*layers):
 def command(times, values_deg, name="command"):
     """A position command through the points (times s, values deg), interpolated linearly
     between them and held after the last; a repeated time is a step (as in a command file)."""
-    times = np.asarray(times, dtype=float)
-    values = np.asarray(values_deg, dtype=float) * DEG
+    if not isinstance(name, str) or not name:
+        raise UsageError(f"command name {_shown(name)} is not allowed; allowed: a text, e.g. 'late-step'")
+    times = _reals(times, "command times", "a sequence of numbers, s (one per point)")
+    values = _reals(values_deg, "command values", "a sequence of numbers, deg (one per time)") * DEG
     times, values = command_file.checked(times, values, where=f"command {name!r}")
     stop = max(SAMPLE_TIME, round(times[-1] / SAMPLE_TIME) * SAMPLE_TIME)
     return scenarios.Scenario(name, f"position command {name}", stop, scenarios.POSITION_INPUT,
@@ -238,6 +314,7 @@ class Run:
     def save(self, folder, name=None, force=False, fmt="csv"):
         """Write ``<name>.csv`` (or ``.parquet``) and ``<name>.json`` into ``folder``; an existing
         file is replaced only with ``force``. Returns the data file's path."""
+        folder = _path(folder, "folder", "the path of a folder (a str or a pathlib.Path)")
         name = name or self.name or self.scenario.name
         inputs = {col: (self.result.inputs[key], unit, disp, factor, desc)
                   for key, (col, unit, disp, factor, desc) in self.scenario.columns().items()
@@ -247,17 +324,13 @@ class Run:
         return self.path
 
 
-def _number(value):
-    """True for an int or a float, not a bool (True is no number of seconds) nor a string."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
 def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_size=None, system=DEFAULT_SYSTEM,
         save_to=None, name=None, force=False, fmt="csv", progress=None, call_timeout=None):
     """Run ``scenario`` through the FMUs of ``system`` (an SSP package) and return a ``Run``.
 
     ``params``: SI values over the scenario's own. ``master``: "gauss-seidel" (dependency
-    order, the paper's loop) or "jacobi". ``save_to``: a folder to stream the samples into
+    order, the paper's loop) or "jacobi". ``stop_time``, ``step_size``, ``call_timeout``: seconds,
+    any real number but a bool (NumPy's scalars and Fractions included). ``save_to``: a folder to stream the samples into
     as the run goes (``name`` default ``run_name``); a run that stops early (a diverging loop,
     an FMU's refusal, Ctrl-C) then keeps its samples, marked partial, and raises
     ``RunStopped`` (or KeyboardInterrupt) saying where they are. ``progress``: a callable
@@ -267,25 +340,30 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
     """
     s = scenario_of(scenario)
     if master not in MASTERS:
-        raise UsageError(f"master {master!r} is not allowed; allowed: {', '.join(MASTERS)}")
-    if stop_time is not None and not (_number(stop_time) and math.isfinite(stop_time) and stop_time > 0):
-        raise UsageError(f"stop time {stop_time!r} must be a positive number of seconds")
-    if step_size is not None and not _number(step_size):       # its range: the master's (MasterError)
-        raise UsageError(f"communication step {step_size!r} is not allowed; allowed: a number of seconds, 1e-6 to 1 "
-                         f"(None: the package's)")
+        raise UsageError(f"master {_shown(master)} is not allowed; allowed: {', '.join(MASTERS)}")
+    # any real number is a time (NumPy's scalars, a Fraction), as a float; a bool is none
+    stop = s.stop_time if stop_time is None else _real(stop_time)
+    if stop is None or not (math.isfinite(stop) and stop > 0):
+        raise UsageError(f"stop time {_shown(stop_time)} must be a positive number of seconds")
+    h = None if step_size is None else _real(step_size)
+    if step_size is not None and h is None:       # its range: the master's (MasterError)
+        raise UsageError(f"communication step {_shown(step_size)} is not allowed; allowed: a number of seconds, 1e-6 "
+                         f"to 1 (None: the package's)")
+    timeout = call_timeout if _real(call_timeout) is None else _real(call_timeout)   # else the master refuses it
+    ssp = _path(system, "system", "the path of an SSP package (a str or a pathlib.Path), e.g. fmus/testbed.ssp")
+    if save_to is not None:
+        _path(save_to, "save_to", "the path of a folder (a str or a pathlib.Path), or None")
     if stop_time is None and s.too_short:
         raise UsageError(s.too_short)
     overrides = nested(params)
     values = merged(s.params, overrides)
-    stop = s.stop_time if stop_time is None else float(stop_time)
-    name = export.check_name(name) if name is not None else run_name(s, overrides, master, step_size, system)
-    ssp = Path(system)
+    name = export.check_name(name) if name is not None else run_name(s, overrides, master, h, ssp)
 
     s, values = scenarios.bind(s, read_ssp(ssp).components, values)
     if save_to is not None:
         export.check_writable(save_to, [f"{name}.{fmt}", f"{name}.json"], force)
     with Master(ssp, values, algorithm=master, disconnect=s.disconnect, guards=guards_for(values),
-                step_size=step_size, call_timeout=call_timeout) as m:
+                step_size=h, call_timeout=timeout) as m:
         if save_to is None:
             return Run(s, values, m.run(stop, s.inputs(), progress=progress), master, None, name)
         with export.ResultWriter(save_to, name, m.columns, m.meta, s.columns(), force=force, fmt=fmt,
@@ -381,23 +459,32 @@ def frequency_response(loop, freqs_hz, amplitude_deg=None, params=None, *, maste
     callable ``(i, n, f_hz)``.
     """
     if loop not in ("position", "rate"):
-        raise UsageError(f"loop {loop!r} is not allowed; allowed: position, rate")
-    freqs = np.asarray(freqs_hz, dtype=float)
-    if freqs.ndim != 1 or not len(freqs) or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0) \
-            or np.any(freqs >= 0.5 / SAMPLE_TIME):
-        raise UsageError(f"frequencies {list(np.atleast_1d(freqs_hz))!r}: allowed: finite, above 0 and below the "
-                         f"Nyquist frequency {0.5 / SAMPLE_TIME:g} Hz")
-    amplitude = (1e-6 if loop == "position" else 0.01) if amplitude_deg is None else float(amplitude_deg)
-    if not (math.isfinite(amplitude) and amplitude > 0):
-        raise UsageError(f"amplitude {amplitude_deg!r} is not allowed; allowed: a positive number of degrees")
+        raise UsageError(f"loop {_shown(loop)} is not allowed; allowed: position, rate")
+    nyquist = f"below the Nyquist frequency {0.5 / SAMPLE_TIME:g} Hz"
+    freqs = _reals(freqs_hz, "frequencies", f"a sequence of frequencies, Hz, finite, above 0 and {nyquist}")
+    if not len(freqs) or not np.all(np.isfinite(freqs)) or np.any(freqs <= 0) or np.any(freqs >= 0.5 / SAMPLE_TIME):
+        raise UsageError(f"frequencies {freqs.tolist()!r}: allowed: finite, above 0 and {nyquist}")
+    amplitude = (1e-6 if loop == "position" else 0.01) if amplitude_deg is None else _real(amplitude_deg)
+    if amplitude is None or not (math.isfinite(amplitude) and amplitude > 0):
+        raise UsageError(f"amplitude {_shown(amplitude_deg)} is not allowed; allowed: a positive number of degrees "
+                         f"(deg/s for the rate loop), or None for the default")
     values = nested(params)
+    if master not in MASTERS:
+        raise UsageError(f"master {_shown(master)} is not allowed; allowed: {', '.join(MASTERS)}")
+    ssp = _path(system, "system", "the path of an SSP package (a str or a pathlib.Path), e.g. fmus/testbed.ssp")
+    seconds = (0.5 if loop == "rate" else 5.0) if discard is None else _real(discard)
+    if seconds is None or not (math.isfinite(seconds) and seconds >= 0):
+        raise UsageError(f"discard {_shown(discard)} is not allowed; allowed: a number of seconds, 0 or more (None: "
+                         f"0.5 s for the rate loop, 5 s for the position loop)")
+    whole = _whole(periods)
+    if whole is None or whole < 1:
+        raise UsageError(f"periods {_shown(periods)} is not allowed; allowed: a whole number, 1 or more")
     if loop == "rate":
-        disconnect = (scenarios.rate_cut(read_ssp(system).components),)
+        disconnect = (scenarios.rate_cut(read_ssp(ssp).components),)
     else:
         disconnect = ()
-    discard = (0.5 if loop == "rate" else 5.0) if discard is None else discard
-    with Master(Path(system), values, algorithm=master, disconnect=disconnect) as m:
-        g = frequency.sine_response(m, loop, freqs, amplitude * DEG, discard, periods, 1.0 if loop == "rate" else 2.0,
+    with Master(ssp, values, algorithm=master, disconnect=disconnect) as m:
+        g = frequency.sine_response(m, loop, freqs, amplitude * DEG, seconds, whole, 1.0 if loop == "rate" else 2.0,
                                     progress=progress)
     return FrequencyResponse(loop, freqs, g, amplitude * DEG, values)
 
@@ -408,7 +495,20 @@ def sweep(spec, *, fmus="fmus", out="results", workers=None, serial=False, force
     pandas DataFrame: one row per run, its values (in the unit ``testbed list`` shows) and metrics."""
     import pandas as pd
 
-    spec = load_spec(spec) if isinstance(spec, (str, Path)) else dict(spec)
+    if isinstance(spec, (str, os.PathLike)):
+        spec = load_spec(_path(spec, "spec", "the path of a TOML spec file, or a dict of a sweep spec's keys"))
+    elif isinstance(spec, Mapping):
+        spec = dict(spec)
+    else:
+        raise UsageError(f"spec {_shown(spec)} is not allowed; allowed: a dict of the keys of a sweep spec "
+                         f"(scenario, grid, ...: testbed sweep --help), or the path of a TOML spec file")
+    fmus = _path(fmus, "fmus", "the path of the folder of testbed.ssp (a str or a pathlib.Path)")
+    out = _path(out, "out", "the path of the results folder (a str or a pathlib.Path)")
+    if workers is not None and (isinstance(workers, (bool, np.bool_)) or not isinstance(workers, numbers.Integral)
+                                or workers < 1):
+        raise UsageError(f"workers {_shown(workers)} is not allowed; allowed: a whole number, 1 or more (None: one "
+                         f"per core)")
+    workers = None if workers is None else int(workers)
     s = Sweep(spec, fmus=fmus, out=out)
     results = s.run("serial" if serial else "local", workers=workers, force=force, resume=resume, progress=progress)
     return pd.read_csv(Path(out) / f"{s.name}.csv") if results is not None else pd.DataFrame()

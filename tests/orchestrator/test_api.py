@@ -4,6 +4,7 @@ import io
 import math
 import os
 import zipfile
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -92,11 +93,60 @@ def test_a_command_profile_is_a_scenario(ssp):
     (lambda ssp: api.frequency_response("speed", [1], system=ssp), UsageError, "loop 'speed' is not allowed"),
     (lambda ssp: api.frequency_response("rate", [10, 120], system=ssp), UsageError, "below the Nyquist frequency 100 Hz"),
     (lambda ssp: api.frequency_response("rate", [10], -1, system=ssp), UsageError, "amplitude -1 is not allowed"),
+    (lambda ssp: api.run("small-step", params="RateLoop.k_rate=0.3", system=ssp), UsageError,
+     "params 'RateLoop.k_rate=0.3' is not allowed; allowed: a dict of SI values, {'RateLoop.k_rate': 0.3} or "
+     "{'RateLoop': {'k_rate': 0.3}}"),
+    (lambda ssp: api.run("small-step", params=[("RateLoop.k_rate", 0.3)], system=ssp), UsageError,
+     "params [('RateLoop.k_rate', 0.3)] is not allowed; allowed: a dict of SI values"),
+    (lambda ssp: api.run("small-step", {"RateLoop": [("k_rate", 0.3)]}, system=ssp), UsageError,
+     "parameter 'RateLoop': expected 'COMPONENT.PARAM' or COMPONENT: {PARAM: value}"),
+    (lambda ssp: api.run("small-step", system=123), UsageError,
+     "system 123 is not allowed; allowed: the path of an SSP package (a str or a pathlib.Path)"),
+    (lambda ssp: api.run("small-step", system=bytes(str(ssp), "utf-8")), UsageError,
+     "system b'/"),
+    (lambda ssp: api.run("small-step", system=ssp, stop_time=0.5, save_to=7), UsageError,
+     "save_to 7 is not allowed; allowed: the path of a folder"),
+    (lambda ssp: api.run("small-step", system=ssp, stop_time=0.1).save(7), UsageError,
+     "folder 7 is not allowed; allowed: the path of a folder"),
+    (lambda ssp: api.command("abc", "def"), UsageError,
+     "command times 'abc' is not allowed; allowed: a sequence of numbers, s"),
+    (lambda ssp: api.command([0, 1], ["a", "b"]), UsageError,
+     "command values ['a', 'b'] is not allowed; allowed: a sequence of numbers, deg"),
+    (lambda ssp: api.command([0, 1], [False, True]), UsageError, "command values [False, True] is not allowed"),
+    (lambda ssp: api.sweep(42), UsageError,
+     "spec 42 is not allowed; allowed: a dict of the keys of a sweep spec"),
+    (lambda ssp: api.sweep({"scenario": "small-step", "grid": {"RateLoop.k_rate": [1.0]}}, fmus=ssp.parent,
+                           workers="2"), UsageError, "workers '2' is not allowed; allowed: a whole number, 1 or more"),
+    (lambda ssp: api.frequency_response("position", "1,2", system=ssp), UsageError,
+     "frequencies '1,2' is not allowed; allowed: a sequence of frequencies, Hz"),
+    (lambda ssp: api.frequency_response("rate", [10], "0.01", system=ssp), UsageError,
+     "amplitude '0.01' is not allowed; allowed: a positive number"),
+    (lambda ssp: api.frequency_response("rate", [10], True, system=ssp), UsageError, "amplitude True is not allowed"),
+    (lambda ssp: api.frequency_response("rate", [10], system=ssp, periods=2.5), UsageError,
+     "periods 2.5 is not allowed; allowed: a whole number, 1 or more"),
+    (lambda ssp: api.frequency_response("rate", [10], system=ssp, discard=-1), UsageError,
+     "discard -1 is not allowed; allowed: a number of seconds, 0 or more"),
+    (lambda ssp: api.frequency_response("rate", [10], system=ssp, master="newton"), UsageError,
+     "master 'newton' is not allowed"),
+    (lambda ssp: api.run("small-step", stop_time=10**400, system=ssp), UsageError,
+     "stop time (an integer of 401 digits) must be a positive number of seconds"),
 ])
 def test_bad_input_is_refused_naming_the_value(ssp, call, error, fragment):
     with pytest.raises(error) as err:
         call(ssp)
     assert fragment in str(err.value)
+
+
+def test_any_real_number_is_a_time_numpy_scalars_and_fractions_included(ssp):
+    assert len(api.run("small-step", system=ssp, stop_time=np.int64(1)).time) == 201
+    assert len(api.run("small-step", system=ssp, stop_time=Fraction(1, 2)).time) == 101
+    run = api.run("small-step", system=ssp, stop_time=np.float32(0.5), step_size=Fraction(1, 1000),
+                  call_timeout=np.int64(30))
+    assert len(run.time) == 501 and run.time[-1] == pytest.approx(0.5)
+    run = api.run("small-step", system=ssp, stop_time=np.float32(0.1), step_size=np.float32(0.0025))
+    assert len(run.time) == 41                        # the 0.1 written, not float32's 0.10000000149
+    with pytest.raises(UsageError, match="stop time np.True_ must be a positive number"):
+        api.run("small-step", system=ssp, stop_time=np.True_)
 
 
 def test_a_frequency_response_gives_the_bandwidth_and_a_bode_plot(ssp, tmp_path):
