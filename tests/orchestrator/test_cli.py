@@ -421,3 +421,33 @@ def test_a_results_folder_named_in_bytes_that_are_no_utf8_is_written(fmus_dir, t
                            b"--quiet"], capture_output=True, timeout=300)
     assert proc.returncode == 0, proc.stderr.decode(errors="replace")
     assert os.path.isfile(out + b"/small-step.csv") and os.path.isfile(out + b"/small-step.json")
+
+
+def test_list_takes_names_and_keeps_its_columns(cli):
+    """testbed list NAME ...: a component, a scenario or COMPONENT.PARAM lists only those (before, any name
+    was refused); an unknown name is one line naming what is allowed; every value has at most 6
+    significant digits, so the unit and description columns stay aligned."""
+    code, out, err = cli("list", "Plant")
+    assert code == 0, err
+    assert "  Plant" in out and "encoder_resolution" in out and "Scenarios:" not in out
+    assert "RateLoop" not in out and "k_rate" not in out and "Jacobi-stable" not in out
+    code, out, _ = cli("list", "Wind.turbulence_intensity", "wind-gusts")
+    assert code == 0 and "wind-gusts" in out and "small-step " not in out and "    mean_speed" not in out
+    line = next(x for x in out.splitlines() if "turbulence_intensity" in x)
+    assert line.split()[1] == "0.173205"
+    for argv, named in ((["Plantx"], "'Plantx'"), (["Plant.speed"], "'speed'")):
+        code, out, err = cli("list", *argv)
+        assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and named in err
+        assert "allowed:" in err or "its parameters:" in err
+    code, out, _ = cli("list")
+    rows = [x for x in out.splitlines() if x.startswith("    ") and not x.startswith("     ")]
+    assert len(rows) > 50
+    ends = set()
+    for x in rows:
+        name, value = x.split()[:2]
+        digits = value.lower().split("e")[0].replace("-", "").replace(".", "").lstrip("0")
+        assert value in ("True", "False") or len(digits) <= 6, x
+        ends.add(x.index(value, 4 + len(name)) + len(value))
+    assert len(ends) == 1, "the values end in different columns"
+    assert "0.17320508075688773" not in out
+
