@@ -451,3 +451,47 @@ def test_list_takes_names_and_keeps_its_columns(cli):
     assert len(ends) == 1, "the values end in different columns"
     assert "0.17320508075688773" not in out
 
+
+def test_plot_refuses_a_sidecar_in_one_line(cli, tmp_path):
+    """The JSON sidecar given to testbed plot: one line naming it, what it is and what is allowed (before:
+    pandas' ParserError, its message running over two lines)."""
+    run(cli, tmp_path, "small-step", "--stop-time", "0.1")
+    side = tmp_path / "small-step.json"
+    code, out, err = cli("plot", str(side))
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert str(side) in err and "sidecar" in err and "CSV or Parquet" in err and "testbed run" in err
+    assert "ParserError" not in err and str(tmp_path / "small-step.csv") in err
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_plot_names_the_quantity_and_the_run(cli, tmp_path):
+    """The axes name the column (or the quantity several share) with its unit, the legend the columns'
+    descriptions, the title the scenario and the run's settings from the sidecar; without a sidecar, the
+    file name and the columns (before: the file name as the title and only 'deg' on the axis)."""
+    import matplotlib.pyplot as plt
+
+    from antenna_testbed.orchestrator.frontends import plot
+
+    run(cli, tmp_path, "small-step", "--stop-time", "0.1", "--set", "Plant.encoder_resolution=0")
+    result = tmp_path / "small-step_Plant.encoder_resolution=0.csv"
+    fig = plot.figure(result, ["PositionController.position_command", "Plant.antenna_position",
+                               "Plant.antenna_rate"])
+    try:
+        position, rate = fig.axes
+        assert position.get_ylabel() == "position (deg)" and rate.get_ylabel() == "Plant.antenna_rate (deg/s)"
+        legend = [t.get_text() for t in position.get_legend().get_texts()]
+        assert "Plant.antenna_position: True antenna azimuth position" in legend
+        title = position.get_title().replace("\n", " ")
+        assert title.startswith("small-step: 0.02 deg position step")
+        for part in ("testbed.ssp", "gauss-seidel master", "step 5 ms", "0.1 s", "Plant.encoder_resolution=0 deg"):
+            assert part in title, title
+    finally:
+        plt.close(fig)
+    bare = tmp_path / "bare" / "copy.csv"
+    bare.parent.mkdir()
+    bare.write_bytes(result.read_bytes())
+    fig = plot.figure(bare, ["Plant.antenna_position"])
+    try:
+        assert fig.axes[0].get_title() == "copy.csv" and fig.axes[0].get_ylabel() == "Plant.antenna_position"
+    finally:
+        plt.close(fig)
