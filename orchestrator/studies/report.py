@@ -183,10 +183,9 @@ def fig12(rep, plt):
             a.semilogx(fine, _db(lin), "-", color=color, lw=0.8)
             b.semilogx(fine, _phase(lin), "-", color=color, lw=0.8)
         a.plot([r[key].bandwidth], [-3], "+", color=color, ms=14, mew=2)
-    for key in ("position_loop_bandwidth_ff", "position_loop_bandwidth_noff"):
-        a.plot([PAPER[key]], [-3], "x", color="C3", ms=12, mew=2, zorder=5)
-        a.annotate(f"paper {PAPER[key]:g} Hz", (PAPER[key], -3), xytext=(4, 8), textcoords="offset points",
-                   color="C3", fontsize=8)
+    paper = [PAPER["position_loop_bandwidth_ff"], PAPER["position_loop_bandwidth_noff"]]
+    a.plot(paper, [-3, -3], "x", color="C3", ms=12, mew=2, zorder=5, ls="none",     # named in the legend, so
+           label=f"paper: -3 dB at {paper[0]:g} Hz with, {paper[1]:g} Hz without feedforward")  # no text on a marker
     a.axhline(-3, color="0.6", ls=":", lw=1)
     low = min(float(np.min(_db(r[k].gains))) for k in r if k != "rate")
     a.set_ylim(min(-45.0, low - 3.0), 6)

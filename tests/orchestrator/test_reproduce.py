@@ -119,3 +119,47 @@ def test_reproduce_writes_table3_report_and_plots(fmus_dir, tmp_path, capsys):
     # a second run does not overwrite without --force
     assert main(["--fmus", str(fmus_dir), "reproduce", "--out", str(tmp_path), "--quiet"]) == 2
     assert "already exist" in capsys.readouterr().err
+
+
+def _marked_points_under_text(fig):
+    """[(text, (x, y) in pixels)] of every marker of an axes that lies under (within a marker's size of) a
+    text drawn on that axes."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    hits = []
+    for ax in fig.axes:
+        for text in ax.texts:
+            box = text.get_window_extent(renderer)
+            for line in ax.get_lines():
+                if line.get_marker() in (None, "None", "", " ") or not len(line.get_xdata()):
+                    continue
+                r = line.get_markersize() * fig.dpi / 72 / 2
+                for x, y in ax.transData.transform(np.column_stack(line.get_data())):
+                    if box.x0 - r <= x <= box.x1 + r and box.y0 - r <= y <= box.y1 + r:
+                        hits.append((text.get_text(), (round(x), round(y))))
+    return hits
+
+
+def test_fig12_names_the_papers_points_without_text_over_the_markers():
+    """Fig. 12: the paper's -3 dB points are named in the legend; no text lies over a marker (before: 'paper
+    1.6 Hz' and 'paper 16 Hz' were written over the measured points beside them). The responses are the
+    linear model's at the full plan's frequencies, so the markers sit where the measured ones do."""
+    from antenna_testbed.orchestrator.studies import report
+
+    freqs = reproduce.Plan().position_freqs
+    rep = reproduce.Reproduction(plan=reproduce.Plan())
+    for key, params, amplitude in (("ff", {}, ""), ("ff_16", reproduce.FILTERED_FF, "0.23 mdeg"),
+                                   ("ff_filtered", reproduce.FILTERED_FF, ""), ("noff", reproduce.NO_FF, "")):
+        ss = linear.position_loop_ss(params)
+        g = linear.freq_response(ss, freqs)
+        rep.responses[key] = reproduce.Response(freqs, g, linear.bandwidth(ss), linear=g, amplitude=amplitude)
+    plt = report._plt()
+    fig = report.fig12(rep, plt)
+    try:
+        fig.tight_layout()
+        assert _marked_points_under_text(fig) == []
+        legend = " ".join(t.get_text() for t in fig.axes[0].get_legend().get_texts())
+        assert "paper" in legend and "1.6 Hz" in legend and "16 Hz" in legend
+    finally:
+        plt.close(fig)
+
