@@ -200,6 +200,20 @@ def fig12(rep, plt):
     return fig
 
 
+ACCELERATION_WINDOW = 0.1
+"""s: Fig. 13's acceleration panel shows the antenna rate's differences over this window (20 samples)."""
+
+
+def smoothed_acceleration(t, rate, window=ACCELERATION_WINDOW):
+    """(times, accelerations): the differences of ``rate`` over ``window`` s, (rate(t) - rate(t - window)) /
+    window, at the middle of each window; the mean of the 5 ms differences in it, so never beyond their peak."""
+    t, rate = np.asarray(t, float), np.asarray(rate, float)
+    k = max(1, int(round(window / (t[1] - t[0])))) if len(t) > 1 else 1
+    if len(t) <= k:
+        return t[:0], rate[:0]
+    return 0.5 * (t[k:] + t[:-k]), (rate[k:] - rate[:-k]) / (t[k:] - t[:-k])
+
+
 def fig13(rep, plt):
     fig, axes = plt.subplots(2, 2, figsize=(12, 8))
     res, _ = rep.runs["small-step"]
@@ -226,17 +240,25 @@ def fig13(rep, plt):
     c.axhline(V_MAX, color="C3", ls="--", lw=1, label="rate limit")
     c.set(xlabel="time, s", ylabel="antenna rate, deg/s", title="10-deg step: rate")
     d = axes[1, 1]
-
-    for r_, color, lab, lw in ((res, "C0", ENCODER, 0.5), (ideal, "C4", "ideal encoder", 1.2)):
-        acc = analysis.derivative(r_.time, r_["Plant.antenna_rate"] / DEG, initial=0.0)
-        d.plot(r_.time, acc, color=color, lw=lw, label=lab)
+    # the 5 ms differences of the encoder run chatter at every count the encoder steps; the rate's
+    # differences over ACCELERATION_WINDOW (the mean of those 5 ms differences, so bounded as they are)
+    # show the limiter's plateaus; the ideal run's 5 ms differences stay, faint, for the CPP's pulse
+    raw = analysis.derivative(ideal.time, ideal["Plant.antenna_rate"] / DEG, initial=0.0)
+    d.plot(ideal.time, raw, color="C4", lw=0.6, alpha=0.45, label="ideal encoder, 5 ms differences")
+    peaks = []
+    for r_, color, lab in ((res, "C0", ENCODER), (ideal, "C4", "ideal encoder")):
+        t, acc = smoothed_acceleration(r_.time, r_["Plant.antenna_rate"] / DEG)
+        d.plot(t, acc, color=color, lw=1.2, label=lab)
+        peaks.append(analysis.peak_abs(analysis.derivative(r_.time, r_["Plant.antenna_rate"] / DEG, initial=0.0)))
     for v in (A_MAX, -A_MAX):
-        d.axhline(v, color="C3", ls="--", lw=1)
+        d.axhline(v, color="C3", ls="--", lw=1, label="acceleration limit" if v > 0 else None)
     d.axvline(rep.cpp_switch["time"], color="0.5", ls=":", lw=1, label="CPP gain switch (|e| < e_o)")
-    d.set(xlabel="time, s", ylabel="antenna acceleration (5 ms differences), deg/s$^2$",
-          title=f"10-deg step: acceleration, limits {A_MAX:g} deg/s$^2$")
+    window = f"{1e3 * ACCELERATION_WINDOW:g} ms"
+    d.set(xlabel="time, s", ylabel=f"antenna acceleration, deg/s$^2$\n(rate differences over {window}, centred)",
+          title=f"10-deg step: acceleration, limits ±{A_MAX:g} deg/s$^2$\n(peak of the 5 ms differences: "
+                f"{peaks[0]:.3g} with the encoder, {peaks[1]:.3g} ideal)")
     for ax in axes.flat:
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="lower right" if ax is d else "best")   # d: clear of the CPP's pulse
         ax.grid(alpha=0.3)
     return fig
 

@@ -163,3 +163,30 @@ def test_fig12_names_the_papers_points_without_text_over_the_markers():
     finally:
         plt.close(fig)
 
+
+def test_fig13_shows_the_acceleration_limit_respected_without_the_encoders_chatter(ssp):
+    """Fig. 13's acceleration panel: the rate's differences over 0.1 s (so the axis says), within the limit
+    everywhere and reaching it where the limiter acts, and after 10 s, where the encoder's counts made the 5 ms
+    differences chatter up to the limit, well inside it (before: the 5 ms differences, the panel all chatter)."""
+    from antenna_testbed.orchestrator.studies import report
+
+    rep = reproduce.Reproduction(plan=reproduce.Plan(quick=True))
+    for label, name, params in (("small-step", "small-step", None), ("small-step-ideal", "small-step", IDEAL),
+                                ("large-step", "large-step", None), ("large-step-ideal", "large-step", IDEAL)):
+        rep.runs[label] = (reproduce.run(ssp, name, params), name)
+    rep.cpp_switch = {"time": 11.6, "peak_acceleration": 1.4}
+    plt = report._plt()
+    fig = report.fig13(rep, plt)
+    try:
+        panel = fig.axes[3]
+        assert "over 100 ms" in panel.get_ylabel()
+        lines = {line.get_label(): line for line in panel.get_lines()}
+        encoder = lines[report.ENCODER]
+        t, acc = np.asarray(encoder.get_xdata()), np.asarray(encoder.get_ydata())
+        assert np.max(np.abs(acc)) <= report.A_MAX * (1 + 1e-6)
+        assert np.max(np.abs(acc)) >= 0.99 * report.A_MAX                # the limiter's plateaus
+        assert np.max(np.abs(acc[t > 10.0])) < 0.5 * report.A_MAX           # the 5 ms differences: 1.399
+        ideal = np.asarray(lines["ideal encoder"].get_ydata())
+        assert np.max(np.abs(ideal)) <= report.A_MAX * (1 + 1e-6)
+    finally:
+        plt.close(fig)
