@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from antenna_testbed.components.cores.units import DEG
 from antenna_testbed import api
 
 
@@ -22,7 +21,7 @@ def main(argv=None):
 
     rows = []
     for v_max in args.v_max:
-        run = api.run("large-step", {"PositionController.v_max": v_max * DEG}, system=Path(args.fmus) / "testbed.ssp", save_to=args.out, force=True)
+        run = api.run("large-step", {"PositionController.v_max": v_max}, system=Path(args.fmus) / "testbed.ssp", save_to=args.out, force=True)
         figures = {label.split(" (")[0]: value for label, value, _ in run.figures()}
         rows.append({"v_max_deg_s": v_max, "settling_s": figures["settling time, 2 % band"],
                      "peak_rate_deg_s": figures["peak antenna rate"], "file": run.path.name})

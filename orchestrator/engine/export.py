@@ -18,6 +18,7 @@ with a message that names the holder. Nothing is overwritten unless ``force``.
 
 import errno
 import fcntl
+import hashlib
 import json
 import math
 import os
@@ -48,9 +49,26 @@ def check_name(name, what="result name"):
     return text
 
 
-def check_writable(out_dir, names, force=False):
+def run_key(identity):
+    """A digest of what makes a run the same run (scenario, values, master, step, stop time, system
+    package): a result whose sidecar carries it is that run's own, which its rerun replaces."""
+    text = json.dumps(identity, sort_keys=True, default=_json_value)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _own(path, key):
+    """True if the file ``path`` (a result or its sidecar) is the result of the run ``key``."""
+    side = path.with_suffix(".json")
+    try:
+        return bool(key) and json.loads(side.read_text()).get("settings", {}).get("run_key") == key
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def check_writable(out_dir, names, force=False, key=None):
     """Raise ExportError unless every file in ``names`` (plain file names) can be (over)written in
-    ``out_dir``."""
+    ``out_dir``: it does not exist, ``force``, or it is the earlier result of the same run (its
+    sidecar carries ``key``, ``run_key``), which the rerun replaces."""
     for n in names:
         check_name(n, "file name")
     out = Path(out_dir)
@@ -63,9 +81,14 @@ def check_writable(out_dir, names, force=False):
     if not os.access(out, os.W_OK):
         raise ExportError(f"results folder {out} is not writable")
     if not force:
-        existing = [str(out / n) for n in names if (out / n).exists()]
+        existing = [out / n for n in names if os.path.lexists(out / n) and not _own(out / n, key)]
         if existing:
-            raise ExportError(f"{', '.join(existing)} already exist(s); pass --force to overwrite")
+            shown = ", ".join(p.name for p in existing[:2]) + (f" and {len(existing) - 2} more" if len(existing) > 2
+                                                              else "")
+            many = len(existing) > 1
+            raise ExportError(f"{shown} already exist{'' if many else 's'} in {out}{' from another run' if key else ''}"
+                              f"; pass --force to replace {'them' if many else 'it'}, or give this run another name "
+                              f"or folder")
     return out
 
 
@@ -196,15 +219,18 @@ class ResultWriter:
     was. The folder is locked from the start to the commit.
     """
 
-    def __init__(self, out_dir, name, columns, meta, inputs=None, force=False, fmt="csv", extra=None):
+    def __init__(self, out_dir, name, columns, meta, inputs=None, force=False, fmt="csv", extra=None, key=None):
         if fmt not in FORMATS:
             raise ExportError(f"result format {fmt!r} is not allowed; allowed: {', '.join(FORMATS)}")
-        self.out = check_writable(out_dir, [f"{name}.{fmt}", f"{name}.json"], force)
+        self.key = key
+        self.out = check_writable(out_dir, [f"{name}.{fmt}", f"{name}.json"], force, key)
         self.name, self.fmt, self.force, self.extra = name, fmt, force, dict(extra or {})
+        if key:
+            self.extra["run_key"] = key
         self.lock = FolderLock(self.out)
         self.lock.__enter__()
         try:
-            check_writable(self.out, [f"{name}.{fmt}", f"{name}.json"], force)   # again, under the lock
+            check_writable(self.out, [f"{name}.{fmt}", f"{name}.json"], force, key)   # again, under the lock
             self.data_path, self.json_path = self.out / f"{name}.{fmt}", self.out / f"{name}.json"
             self.tmp = _temporary(self.data_path)
         except BaseException:
@@ -299,7 +325,7 @@ class ResultWriter:
             self._side = _temporary(self.json_path)
             self._side.write_text(json.dumps(_finite(self.sidecar(settings)), indent=2, default=_json_value) + "\n")
             if not self.force:
-                check_writable(self.out, [self.data_path.name, self.json_path.name])
+                check_writable(self.out, [self.data_path.name, self.json_path.name], key=self.key)
             self.tmp.replace(self.data_path)
             self._side.replace(self.json_path)
             self._side = None

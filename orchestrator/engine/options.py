@@ -95,10 +95,11 @@ def value_of(comp, name, value):
     return parameters.check(comp, name, from_display(x, p.unit, p.display_unit))
 
 
-def parse_sets(items):
+def parse_sets(items, si=True):
     """``["Plant.encoder_resolution=0", "PositionController.v_max=0.8 deg/s", ...]`` -> {component:
     {name: SI value}}: each value as ``value_of`` reads it (a bare number in the unit testbed list
-    shows)."""
+    shows). ``si=False``: the values as given, checked, for a reader that reads them the same way
+    (the API's ``params``)."""
     out = {}
     for item in items or []:
         if "=" not in item or "." not in item.split("=", 1)[0]:
@@ -112,7 +113,8 @@ def parse_sets(items):
         if name not in table:
             raise UsageError(f"--set {item!r}: unknown parameter {name!r} of {comp}; allowed: {', '.join(table)}")
         try:
-            out.setdefault(comp, {})[name] = value_of(comp, name, raw)
+            si_value = value_of(comp, name, raw)
+            out.setdefault(comp, {})[name] = si_value if si else raw
         except UsageError as err:
             raise UsageError(f"--set {item!r}: {err}") from None
     return out

@@ -33,7 +33,7 @@ import numpy as np
 from antenna_testbed.components.cores import parameters
 from antenna_testbed.components.cores.parameters import SAMPLE_TIME
 from antenna_testbed.components.cores.units import DEG
-from antenna_testbed.orchestrator.engine import command_file, export
+from antenna_testbed.orchestrator.engine import command_file, export, options
 from antenna_testbed.orchestrator.engine.errors import DivergenceError, RunStopped, UsageError
 from antenna_testbed.orchestrator.engine.master import Master, Result
 from antenna_testbed.orchestrator.engine.options import guards_for
@@ -136,12 +136,15 @@ def _reals(value, what, allowed):
     return array.astype(float)
 
 
-PARAMS_ALLOWED = ("a dict of SI values, {'RateLoop.k_rate': 0.3} or {'RateLoop': {'k_rate': 0.3}} (None: the "
+PARAMS_ALLOWED = ("a dict of values in the unit testbed list shows (or with their unit: '0.8 deg/s'), {'RateLoop.k_rate': 0.3} or {'RateLoop': {'k_rate': 0.3}} (None: the "
                   "scenario's)")
 
 
 def nested(params):
-    """``{"RateLoop.k_rate": 0.3}`` or ``{"RateLoop": {"k_rate": 0.3}}`` -> the second form, checked."""
+    """``{"RateLoop.k_rate": 0.3}`` or ``{"RateLoop": {"k_rate": 0.3}}`` -> the second form, in SI,
+    checked. A value is read as everywhere (``options.value_of``): a bare number in the unit
+    ``testbed list`` shows (``"PositionController.v_max": 0.8`` is 0.8 deg/s), a text with its
+    unit (``"0.8 deg/s"``, ``"0.014 rad/s"``), or a pint quantity."""
     if params is None:
         return {}
     if not isinstance(params, Mapping):
@@ -158,7 +161,7 @@ def nested(params):
             raise UsageError(f"parameter {key!r}: expected 'COMPONENT.PARAM' or COMPONENT: {{PARAM: value}}")
     for comp, values in out.items():
         for name, value in values.items():
-            values[name] = parameters.check(comp, name, value)
+            values[name] = options.value_of(comp, name, value)
     return out
 
 
@@ -328,7 +331,8 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
         save_to=None, name=None, force=False, fmt="csv", progress=None, call_timeout=None):
     """Run ``scenario`` through the FMUs of ``system`` (an SSP package) and return a ``Run``.
 
-    ``params``: SI values over the scenario's own. ``master``: "gauss-seidel" (dependency
+    ``params``: values over the scenario's own, in the unit ``testbed list`` shows unless a unit
+    comes with them (``{"PositionController.v_max": "0.8 deg/s"}``; ``nested``). ``master``: "gauss-seidel" (dependency
     order, the paper's loop) or "jacobi". ``stop_time``, ``step_size``, ``call_timeout``: seconds,
     any real number but a bool (NumPy's scalars and Fractions included). ``save_to``: a folder to stream the samples into
     as the run goes (``name`` default ``run_name``); a run that stops early (a diverging loop,
@@ -360,14 +364,15 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
     name = export.check_name(name) if name is not None else run_name(s, overrides, master, h, ssp)
 
     s, values = scenarios.bind(s, read_ssp(ssp).components, values)
+    key = _run_key(s, values, master, h, stop, ssp, fmt) if save_to is not None else None
     if save_to is not None:
-        export.check_writable(save_to, [f"{name}.{fmt}", f"{name}.json"], force)
+        export.check_writable(save_to, [f"{name}.{fmt}", f"{name}.json"], force, key)
     with Master(ssp, values, algorithm=master, disconnect=s.disconnect, guards=guards_for(values),
                 step_size=h, call_timeout=timeout) as m:
         if save_to is None:
             return Run(s, values, m.run(stop, s.inputs(), progress=progress), master, None, name)
         with export.ResultWriter(save_to, name, m.columns, m.meta, s.columns(), force=force, fmt=fmt,
-                                 extra=s.sidecar()) as writer:
+                                 extra=s.sidecar(), key=key) as writer:
             tee = _Tee(writer, figures.FigureStream(m.columns, s, values, stop), stop / m.system.step_size)
             try:
                 result = m.run(stop, s.inputs(), progress=progress, sink=tee)
@@ -387,6 +392,17 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
             path = writer.commit(result.settings)
     return Run.streamed(s, values, result, master, path, name, tee.result(result.settings, m.columns, m.meta),
                         tee.stream)
+
+
+def _run_key(scenario, values, master, step, stop, ssp, fmt):
+    """What makes a run the same run (``export.run_key``): its scenario and input signal (sampled),
+    values, master, step, stop time and package. Its rerun replaces its own earlier result; a file
+    of the same name from any other run stays, unless ``force``."""
+    t = np.linspace(0.0, stop, 1001)
+    inputs = {k: np.asarray(f(t), dtype=float).tobytes().hex() for k, f in sorted(scenario.inputs().items())
+              if callable(f)}
+    return export.run_key({"scenario": scenario.name, "inputs": inputs, "params": values, "master": master,
+                           "step": step, "stop": stop, "system": str(Path(ssp).resolve()), "format": fmt})
 
 
 def _hint(err, master):

@@ -174,7 +174,7 @@ def cmd_run(args):
     step = args.step_size if args.step_size is not None else None
     progress = None if args.quiet else Progress(scenario.name, unit="s simulated", scale=step or SAMPLE_TIME)
     try:
-        run = api.run(scenario, parse_sets(args.set), master=args.master, stop_time=args.stop_time,
+        run = api.run(scenario, parse_sets(args.set, si=False), master=args.master, stop_time=args.stop_time,
                       step_size=args.step_size, system=ssp, save_to=args.out, name=args.name, force=args.force,
                       fmt="parquet" if args.parquet else "csv", progress=progress, call_timeout=args.call_timeout)
     finally:

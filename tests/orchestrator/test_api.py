@@ -58,9 +58,13 @@ def test_runs_with_other_values_get_other_names_and_nothing_is_overwritten(ssp, 
     run = api.run("small-step", system=ssp, stop_time=0.1, save_to=tmp_path)
     other = api.run("small-step", {"Backlash.mode": 2}, system=ssp, stop_time=0.1, save_to=tmp_path)
     assert run.path.name == "small-step.csv" and other.path.name == "small-step_Backlash.mode=2.csv"
-    with pytest.raises(errors.TestbedError, match="small-step.csv.* already exist"):
-        api.run("small-step", system=ssp, stop_time=0.1, save_to=tmp_path)
     assert run.figures() and not run.in_file_only                   # a short streamed run stays in memory too
+    # the same run again replaces its own result; another run under the name is refused, in one line
+    again = api.run("small-step", system=ssp, stop_time=0.1, save_to=tmp_path)
+    assert again.path == run.path and len(list(tmp_path.glob("small-step*.csv"))) == 2
+    with pytest.raises(errors.TestbedError, match=r"small-step.csv, small-step.json already exist in .* from another "
+                                                  r"run; pass --force to replace them, or give this run another name"):
+        api.run("small-step", system=ssp, stop_time=0.2, save_to=tmp_path)
 
 
 def test_a_command_profile_is_a_scenario(ssp):
@@ -94,10 +98,11 @@ def test_a_command_profile_is_a_scenario(ssp):
     (lambda ssp: api.frequency_response("rate", [10, 120], system=ssp), UsageError, "below the Nyquist frequency 100 Hz"),
     (lambda ssp: api.frequency_response("rate", [10], -1, system=ssp), UsageError, "amplitude -1 is not allowed"),
     (lambda ssp: api.run("small-step", params="RateLoop.k_rate=0.3", system=ssp), UsageError,
-     "params 'RateLoop.k_rate=0.3' is not allowed; allowed: a dict of SI values, {'RateLoop.k_rate': 0.3} or "
+     "params 'RateLoop.k_rate=0.3' is not allowed; allowed: a dict of values in the unit testbed list shows (or "
+     "with their unit: '0.8 deg/s'), {'RateLoop.k_rate': 0.3} or "
      "{'RateLoop': {'k_rate': 0.3}}"),
     (lambda ssp: api.run("small-step", params=[("RateLoop.k_rate", 0.3)], system=ssp), UsageError,
-     "params [('RateLoop.k_rate', 0.3)] is not allowed; allowed: a dict of SI values"),
+     "params [('RateLoop.k_rate', 0.3)] is not allowed; allowed: a dict of values in the unit testbed list"),
     (lambda ssp: api.run("small-step", {"RateLoop": [("k_rate", 0.3)]}, system=ssp), UsageError,
      "parameter 'RateLoop': expected 'COMPONENT.PARAM' or COMPONENT: {PARAM: value}"),
     (lambda ssp: api.run("small-step", system=123), UsageError,

@@ -128,7 +128,7 @@ def test_bad_command_files_are_refused(cli, tmp_path, rows, message):
 
 def test_missing_and_corrupt_system_files_are_reported(tmp_path, capsys):
     code = main(["--fmus", str(tmp_path), "run", "small-step", "--out", str(tmp_path / "r"), "--quiet"])
-    assert code == 2 and "testbed.ssp not found; run 'testbed build'" in capsys.readouterr().err
+    assert code == 2 and f"no system package at {tmp_path.resolve() / 'testbed.ssp'}" in capsys.readouterr().err
     (tmp_path / "testbed.ssp").write_bytes(b"not a zip file")
     code = main(["--fmus", str(tmp_path), "run", "small-step", "--out", str(tmp_path / "r"), "--quiet"])
     assert code == 2 and "is not a valid SSP package" in capsys.readouterr().err

@@ -106,3 +106,23 @@ def test_the_fmpy_named_options_refuse_what_does_not_fit(fmus_dir, argv, fragmen
     assert cli.main(["--fmus", str(fmus_dir), *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and fragment in err[0]
+
+
+def test_the_api_reads_a_bare_number_as_the_command_line_does(fmus_dir, tmp_path):
+    """api.run({"PositionController.v_max": 0.8}) is 0.8 deg/s, as --set PositionController.v_max=0.8
+    is: before, the API took it as 0.8 rad/s (45.8 deg/s), with no warning."""
+    from antenna_testbed.orchestrator.frontends import api
+
+    ssp = fmus_dir / "testbed.ssp"
+    by_api = api.run("large-step", {"PositionController.v_max": 0.8}, system=ssp, stop_time=2.0)
+    with_unit = api.run("large-step", {"PositionController.v_max": "0.8 deg/s"}, system=ssp, stop_time=2.0)
+    assert by_api.params["PositionController"]["v_max"] == pytest.approx(0.8 * DEG, rel=1e-12)
+    assert cli.main(["--fmus", str(fmus_dir), "run", "large-step", "--stop-time", "2", "--set",
+                     "PositionController.v_max=0.8", "--out", str(tmp_path), "--quiet"]) == 0
+    import pandas as pd
+
+    by_cli = pd.read_csv(tmp_path / "large-step_PositionController.v_max=0.8.csv")
+    rate = by_api.to_dataframe()["Plant.antenna_rate"].to_numpy()
+    assert abs(rate).max() < 0.81                                   # deg/s: the limit held
+    assert (by_cli["Plant.antenna_rate"].to_numpy() == rate).all()
+    assert (with_unit.to_dataframe().to_numpy() == by_api.to_dataframe().to_numpy()).all()
