@@ -227,9 +227,16 @@ def run_name(scenario, overrides=None, master="gauss-seidel", step_size=None, sy
     return name
 
 
-@dataclass
+@dataclass(repr=False)
 class Run:
     """A finished run: its scenario, its SI parameter values and the master's recorded result."""
+
+    def __repr__(self):
+        """One line: the scenario, the samples, where they are (not the thousands of values)."""
+        samples = self.result.settings.get("samples", len(self.result.time)) if self.result is not None else 0
+        partial = " partial" if self.result is not None and "partial" in self.result.settings else ""
+        where = f", {self.path}" if self.path else ""
+        return f"<Run {self.name or self.scenario.name}: {self.master}, {samples}{partial} samples{where}>"
 
     scenario: scenarios.Scenario
     params: dict

@@ -126,3 +126,11 @@ def test_the_api_reads_a_bare_number_as_the_command_line_does(fmus_dir, tmp_path
     assert abs(rate).max() < 0.81                                   # deg/s: the limit held
     assert (by_cli["Plant.antenna_rate"].to_numpy() == rate).all()
     assert (with_unit.to_dataframe().to_numpy() == by_api.to_dataframe().to_numpy()).all()
+
+
+def test_a_run_prints_in_one_short_line(fmus_dir, tmp_path):
+    from antenna_testbed.orchestrator.frontends import api
+
+    run = api.run("small-step", system=fmus_dir / "testbed.ssp", stop_time=0.1, save_to=tmp_path)
+    text = repr(run)
+    assert text == f"<Run small-step: gauss-seidel, 21 samples, {run.path}>" and len(text) < 200
