@@ -14,6 +14,7 @@ and restores what was there before.
 """
 
 import contextlib
+import os
 import signal
 import threading
 
@@ -28,7 +29,18 @@ noted = []
 _held = [0]                                         # depth of held() blocks
 
 
+_owner = [os.getpid()]                              # the process that installed the handler
+
+
 def handler(signum, frame):
+    if os.getpid() != _owner[0]:
+        # a process forked from it (a Dask worker of a local cluster) that kept the handler: Ctrl-C
+        # reaches the whole process group, and the process that owns the work stops it (it closes the
+        # cluster); the worker takes no action of its own. Any other signal has its default action.
+        if signum != signal.SIGINT:
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+        return
     noted.append(signum)
     if not _held[0]:
         raise Interrupted(signum)
@@ -41,6 +53,7 @@ def _in_main_thread():
 def install():
     """The handler for SIGINT and SIGTERM from now on (only the main thread can set it)."""
     if _in_main_thread():
+        _owner[0] = os.getpid()
         for sig in SIGNALS:
             signal.signal(sig, handler)
 
@@ -54,6 +67,8 @@ def held():
     """
     previous = {}
     if _in_main_thread():
+        if any(signal.getsignal(sig) is not handler for sig in SIGNALS):
+            _owner[0] = os.getpid()
         for sig in SIGNALS:
             if signal.getsignal(sig) is not handler:
                 previous[sig] = signal.signal(sig, handler)

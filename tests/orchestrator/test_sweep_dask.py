@@ -229,3 +229,31 @@ def test_sigterm_stops_a_series_sweep_with_its_journal_consistent(fmus_dir, tmp_
     resumed = subprocess.run(cmd[:-1] + ["--resume", "--quiet"], capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     assert len(pd.read_csv(out / "long.csv")) == 30 and not journal.exists()
+
+
+@pytest.mark.slow
+def test_ctrl_c_to_the_process_group_stops_a_sweep_in_one_line(fmus_dir, tmp_path):
+    """A terminal's Ctrl-C reaches the workers of the local cluster too (one process group): they
+    leave it to the sweep, which stops, keeps its journal and says so in one line; before, the
+    workers' runs stopped with the signal and printed 190 lines of tracebacks."""
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "long.toml"
+    spec.write_text('name = "long"\nscenario = "large-step"\nstop_time = 10.0\n[random]\nsamples = 30\nseed = 1\n'
+                    '[random.parameters."PositionController.v_max"]\nmin = 0.8\nmax = 1.4\n')
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "antenna_testbed.orchestrator", "--fmus", str(fmus_dir), "sweep",
+                             str(spec), "--workers", "2", "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    journal = out / "long.journal.jsonl"
+    t0 = time.monotonic()
+    while not (journal.exists() and len(journal.read_text().splitlines()) > 2):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < 180, "no result came"
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=90)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == [err.strip().splitlines()[-1]] and "sweep interrupted (SIGINT)" in err
