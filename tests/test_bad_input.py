@@ -134,6 +134,7 @@ CASES = [
                                                    str(c.tmp / "cc")], "unknown scenario 'big-step'"),
     # ---------------------------------------------------------------- command files
     ("cmd-missing", lambda c: c.run("command", str(c.tmp / "absent.csv")), "absent.csv not found"),
+    ("cmd-a-folder", lambda c: c.run("command", str(c.tmp)), "is a folder; allowed: a text file of time (s)"),
     ("cmd-utf8-mark-then-latin1", lambda c: c.run("command", c.file("bom.csv", codecs.BOM_UTF8 + "t,v\n0,0\n1,1 \u00b0\n"
                                                                     .encode("latin-1"))),
      "begins as UTF-8 text (a byte-order mark) but is not valid UTF-8"),

@@ -40,6 +40,7 @@ import codecs
 import csv
 import itertools
 import math
+import os
 import re
 import time
 from pathlib import Path
@@ -139,7 +140,9 @@ def _header_units(path, cells):
 def _data(path):
     """The bytes of a command file; CommandFileError if it is missing or larger than MAX_BYTES."""
     if not path.is_file():
-        raise CommandFileError(f"command file {path} not found")
+        what = ("not found" if not os.path.lexists(path) else "is a folder" if path.is_dir() else
+                "is not a regular file (a pipe, a device or a broken link)")
+        raise CommandFileError(f"command file {path} {what}; allowed: a text file of time (s), value (deg) rows")
     if path.stat().st_size > MAX_BYTES:
         raise CommandFileError(f"command file {path} is {path.stat().st_size / 2**20:.0f} MB; allowed: up to "
                                f"{MAX_BYTES / 2**20:.0f} MB")
