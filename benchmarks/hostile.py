@@ -1429,8 +1429,9 @@ def results_cases():
             setup=lambda ctx: ctx.path("ro").mkdir(mode=0o555), teardown=lambda ctx: os.chmod(ctx.path("ro"), 0o755))
     out = ["--out", "@OUT"]
     run = base + out
-    add("existing-no-force", run, "refused: exists, pass --force; the earlier result unchanged",
-        setup=lambda ctx: ctx.base_result())
+    add("existing-no-force", run, "the same run's earlier result (its sidecar's run_key; here cut to 11 rows) "
+        "replaced by a run of 101 rows, without --force", "correct", lambda ctx, res: _replaced(ctx),
+        setup=_own_earlier_result, may_change=("results/small-step.csv", "results/small-step.json"))
     add("existing-force", run + ["--force"], "a run of 101 rows replacing the earlier one", "correct",
         lambda ctx, res: _replaced(ctx), setup=lambda ctx: _fake_result(ctx),
         may_change=("results/small-step.csv", "results/small-step.json"))
@@ -1487,6 +1488,13 @@ def results_cases():
 def _pkg_copy(ctx):
     ctx.pkg.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(ctx.fmus / "testbed.ssp", ctx.pkg / "testbed.ssp")
+
+
+def _own_earlier_result(ctx):
+    """The same run's earlier result (its sidecar, with the run's run_key) whose CSV is cut to 11
+    rows, so that a rerun replacing it can be told from one leaving it."""
+    csv = ctx.base_result()
+    csv.write_text("".join(csv.read_text().splitlines(keepends=True)[:12]))
 
 
 def _fake_result(ctx):
