@@ -1,3 +1,3 @@
-from antenna_testbed.orchestrator.frontends.cli import main
+from antenna_testbed.orchestrator.frontends.cli import entry
 
-raise SystemExit(main())
+raise SystemExit(entry())

@@ -74,6 +74,9 @@ class CommandFileError(InputFileError):
 
 
 def _text(path, data):
+    utf16 = data.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE))
+    if b"\0" in data and not utf16:        # (Python 3.10's csv refuses a NUL in a line with its own error)
+        raise CommandFileError(f"{path} is not a text file (it holds NUL bytes); expected time (s), value (deg) rows")
     if data.startswith(codecs.BOM_UTF8):
         try:
             return data[3:].decode("utf-8", errors="strict")

@@ -27,6 +27,7 @@ noted = []
 """The signals received and not yet acted on, oldest first (read it, don't keep it)."""
 
 _held = [0]                                         # depth of held() blocks
+_settled = [False]                                  # settle(): the process is ending
 
 
 _owner = [os.getpid()]                              # the process that installed the handler
@@ -42,7 +43,7 @@ def handler(signum, frame):
             os.kill(os.getpid(), signum)
         return
     noted.append(signum)
-    if not _held[0]:
+    if not _held[0] and not _settled[0]:
         raise Interrupted(signum)
 
 
@@ -54,6 +55,7 @@ def install():
     """The handler for SIGINT and SIGTERM from now on (only the main thread can set it)."""
     if _in_main_thread():
         _owner[0] = os.getpid()
+        _settled[0] = False
         for sig in SIGNALS:
             signal.signal(sig, handler)
 
@@ -79,6 +81,13 @@ def held():
         _held[0] -= 1
         for sig, old in previous.items():
             signal.signal(sig, old)
+
+
+def settle():
+    """From now on a signal is only noted: the process is ending, its exit status decided (the
+    command line, once it has said why it stops); a second Ctrl-C then changes nothing.
+    ``install`` (the next command in this process) undoes it."""
+    _settled[0] = True
 
 
 def take():

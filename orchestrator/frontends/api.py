@@ -33,7 +33,7 @@ import numpy as np
 from antenna_testbed.components.cores import parameters
 from antenna_testbed.components.cores.parameters import SAMPLE_TIME
 from antenna_testbed.components.cores.units import DEG
-from antenna_testbed.orchestrator.engine import command_file, export, options
+from antenna_testbed.orchestrator.engine import command_file, export, interrupts, options
 from antenna_testbed.orchestrator.engine.errors import DivergenceError, RunStopped, UsageError
 from antenna_testbed.orchestrator.engine.master import Master, Result
 from antenna_testbed.orchestrator.engine.options import guards_for
@@ -386,7 +386,8 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
             except (RunStopped, KeyboardInterrupt) as err:
                 if getattr(err, "result", None) is None:
                     raise
-                path = writer.commit(err.result.settings)
+                with interrupts.held():          # a second Ctrl-C must not tear the partial result's commit
+                    path = writer.commit(err.result.settings)
                 kept = (f"kept the {writer.rows} samples up to t = {err.time:g} s in {path}, marked partial in "
                         f"{path.with_suffix('.json').name}")
                 if isinstance(err, KeyboardInterrupt):
@@ -396,7 +397,9 @@ def run(scenario, params=None, *, master="gauss-seidel", stop_time=None, step_si
                                   component=getattr(err, "component", None), reason=err.reason, result=err.result)
                 again.abandoned = err.abandoned
                 raise again from None
-            path = writer.commit(result.settings)
+            with interrupts.held():              # nor the complete one's: a signal during it acts after it
+                path = writer.commit(result.settings)
+            interrupts.check(stop)
     return Run.streamed(s, values, result, master, path, name, tee.result(result.settings, m.columns, m.meta),
                         tee.stream)
 

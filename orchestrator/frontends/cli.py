@@ -291,6 +291,7 @@ def main(argv=None):
         print(f"testbed: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt as err:
+        interrupts.settle()                 # the status is 130 or 143 now, whatever comes after
         interrupts.take()
         signum = getattr(err, "signal", signal.SIGINT)
         print(f"testbed: interrupted ({err or signum.name})", file=sys.stderr)
@@ -310,5 +311,18 @@ def main(argv=None):
         return 70
 
 
+def entry():
+    """The ``testbed`` command: ``main()``, then the exit. A command that was interrupted ends
+    without the interpreter's finalization, during which Python puts back the signals' default
+    actions: a second Ctrl-C or SIGTERM there would kill the process instead of leaving 130 or 143
+    (its files are closed and committed by then; only the output is flushed)."""
+    status = main()
+    if isinstance(status, int) and status >= 128:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    return status
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(entry())

@@ -124,7 +124,7 @@ def test_the_api_reads_a_bare_number_as_the_command_line_does(fmus_dir, tmp_path
     by_cli = pd.read_csv(tmp_path / "large-step_PositionController.v_max=0.8.csv")
     rate = by_api.to_dataframe()["Plant.antenna_rate"].to_numpy()
     assert abs(rate).max() < 0.81                                   # deg/s: the limit held
-    assert (by_cli["Plant.antenna_rate"].to_numpy() == rate).all()
+    assert by_cli["Plant.antenna_rate"].to_numpy() == pytest.approx(rate, rel=1e-12, abs=1e-15)   # CSV digits
     assert (with_unit.to_dataframe().to_numpy() == by_api.to_dataframe().to_numpy()).all()
 
 

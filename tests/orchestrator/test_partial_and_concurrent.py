@@ -103,3 +103,23 @@ def test_a_second_run_into_the_same_folder_is_refused_while_the_first_writes(fmu
     again = cli.main(["--fmus", str(fmus_dir), "run", "small-step", "--stop-time", "0.1", "--out", str(tmp_path),
                       "--quiet"])
     assert again == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_second_signal_while_a_run_stops_keeps_the_exit_status(fmus_dir, tmp_path, sig, status):
+    """The second signal may land anywhere while the run stops: in the partial result's commit, in
+    the message, in the interpreter's exit (where Python had put back the default action, and the
+    process died by the signal). The status is the first signal's whenever it lands."""
+    proc = start_run(fmus_dir, tmp_path, "--stop-time", "2000")
+    wait_for_lock(tmp_path, proc)
+    wait_for_samples(tmp_path, proc)
+    proc.send_signal(sig)
+    for _ in range(20):                       # again and again while it stops, until it has gone
+        time.sleep(0.02)
+        if proc.poll() is not None:
+            break
+        proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == status, err
+    check_partial(tmp_path, "large-step", "Interrupted")

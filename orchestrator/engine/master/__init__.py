@@ -294,10 +294,12 @@ class Master:
             return self._run(stop_time, n, h, drives, record, progress, profile, threads, noted)
 
         def close(err):
+            """Close the record for the watcher; False if the FMI thread closed it first."""
             def settings(count):
                 err.time = (count - 1) * h if count else math.nan
                 return self.settings(stop_time, stopped=err)
-            err.result = record.close(settings)
+            err.result = record.close(settings, unless_closed=True)
+            return err.result is not None
 
         with interrupts.held() as noted:   # every FMI call of the run, initialization included
             return self._supervised(work, noted, record, close)
@@ -396,11 +398,13 @@ class Master:
                                   f"time limit), and the run ended without waiting for it", component=who,
                                   reason=f"{call} took longer than {self.call_timeout:g} s")
             if err is not None:
+                # the record is closed first, under its lock: if the FMI thread has closed it
+                # already (its run ended by itself meanwhile), that thread's own outcome stands
+                if close is not None and not close(err):
+                    break
                 self._abandoned = err
                 err.abandoned = True
                 _stop_python_in(thread)
-                if close is not None:
-                    close(err)
                 if isinstance(err, Interrupted):
                     err.args = (err.text(),)
                 raise err

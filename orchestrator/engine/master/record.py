@@ -95,12 +95,15 @@ class _Record:
 
     sink_failed = False
 
-    def close(self, settings):
+    def close(self, settings, unless_closed=False):
         """Flush what is left; the Result (with the samples, unless they went to the sink). A
         watcher that ends the run closes it so, while the FMI thread may still be in a call:
         whatever that thread records from then on is dropped. ``settings``: a dict, or a
-        function of the number of rows kept that returns it."""
+        function of the number of rows kept that returns it. ``unless_closed``: None instead of
+        ``_Abandoned`` when the record is closed already (a watcher that comes second)."""
         with self.lock:
+            if unless_closed and self.closed:
+                return None                   # closed by the FMI thread: its run ended by itself
             if not self.sink_failed:
                 self._flush()
             self.closed = True
