@@ -85,7 +85,7 @@ def batches(todo, slots, factor=BATCH_FACTOR, largest=MAX_BATCH):
 def sweep_package(name, sha256, data):
     """The sweep's package as a Dask worker plugin: installed privately in every worker process
     that joins (and removed from them when the sweep unregisters it)."""
-    from distributed.diagnostics.plugin import WorkerPlugin    # Dask (half a second) only once a sweep runs on it
+    from distributed.diagnostics.plugin import WorkerPlugin  # Dask (half a second) only once a sweep runs on it
 
     class SweepPackage(WorkerPlugin):
         def __init__(self, name, sha256, data):
