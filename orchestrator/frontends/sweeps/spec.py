@@ -33,7 +33,6 @@ MAX_RUNS = 100_000
 MAX_STOP_TIME = 86_400.0
 """Seconds a sweep's run may simulate at most (a day: 17 million samples, whose inputs a run computes
 whole before it starts)."""
-MAX_STOP_TIME = 86_400.0
 SPEC_KEYS = ("name", "scenario", "command_file", "stop_time", "master", "set", "grid", "random",
              "frequency_response")
 RANDOM_KEYS = ("samples", "seed", "parameters")
